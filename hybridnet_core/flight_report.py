@@ -10,8 +10,9 @@ vehicle's own clock and battery, from take-off to landing.
 Fleet figures (docs/model.md, "Planned versus flown"): ERT = the longest UAV mission
 (the flight term t_j of (42), which dominates every t_i here), EC = the sum of the UAVs'
 energies (the E_j part of (43); the TDCCs' transmit energies are not flown), and EE (49)
-with N(.) over the configuration's Pareto front, so that planned and flown EE are on the
-one scale of the network configuration.
+with the min-max N(.) over the configuration's Pareto front extended by the planned and the
+flown fleet points, so that both EE values are on one scale, that of the configuration
+(a flown mission is usually longer than any point of the front).
 """
 
 from __future__ import annotations
@@ -62,7 +63,10 @@ def planned_mission_cost(waypoints: ArrayLike, hold_s: ArrayLike, models: UavMod
 
 @dataclass(frozen=True)
 class FleetFigures:
-    """ERT (s), EC (J) and EE of a fleet's missions (module docstring)."""
+    """ERT (s), EC (J) and EE of a fleet's missions (module docstring).
+
+    ``ee`` is NaN for a fleet without a mission, ``inf`` where (49) is unbounded.
+    """
 
     ert_s: float
     ec_j: float
@@ -70,25 +74,34 @@ class FleetFigures:
 
 
 def fleet_figures(
-    costs: list[MissionCost],
+    planned: list[MissionCost],
+    flown: list[MissionCost],
     *,
     gamma: float,
     reference_ert_s: ArrayLike,
     reference_ec_j: ArrayLike,
-) -> FleetFigures:
-    """ERT = max flight time, EC = total energy, EE (49) normalised over the reference front."""
-    if not costs:
-        return FleetFigures(0.0, 0.0, 0.0)
-    ert = max(c.flight_time_s for c in costs)
-    ec = sum(c.energy_j for c in costs)
-    ee = energy_efficiency(
-        np.array([ert]),
-        np.array([ec]),
-        gamma=gamma,
-        reference_ert_s=reference_ert_s,
-        reference_ec_j=reference_ec_j,
-    )
-    return FleetFigures(float(ert), float(ec), float(ee[0]))
+) -> tuple[FleetFigures, FleetFigures]:
+    """Planned and flown ERT = max flight time, EC = total energy, and EE (49).
+
+    N(.) is min-max over ``reference_*`` (the Pareto front) and the fleet points themselves.
+    """
+    points = [
+        (max(c.flight_time_s for c in costs), sum(c.energy_j for c in costs)) if costs else None
+        for costs in (planned, flown)
+    ]
+    present = [q for q in points if q is not None]
+    ref_ert = np.concatenate([np.asarray(reference_ert_s, float), [q[0] for q in present]])
+    ref_ec = np.concatenate([np.asarray(reference_ec_j, float), [q[1] for q in present]])
+    out = []
+    for q in points:
+        if q is None:
+            out.append(FleetFigures(0.0, 0.0, math.nan))
+            continue
+        ee = energy_efficiency(
+            [q[0]], [q[1]], gamma=gamma, reference_ert_s=ref_ert, reference_ec_j=ref_ec
+        )
+        out.append(FleetFigures(float(q[0]), float(q[1]), float(ee[0])))
+    return out[0], out[1]
 
 
 #: Around the EOC pad the UAV climbs and descends vertically below d_0 by design: the

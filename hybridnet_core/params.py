@@ -15,6 +15,8 @@ from typing import Any
 from hybridnet_core.errors import ScenarioError
 
 SPEED_OF_LIGHT_M_S = 299_792_458.0
+# Bit-rate models of data transmissions (Params.data_rate; docs/model.md, (13)).
+DATA_RATES = ("lora", "shannon")
 
 
 def _p(default: Any, doc: str, source: str = "Table II") -> Any:
@@ -56,9 +58,10 @@ class Params:
         "open; docs/model.md",
     )
     interference_scope: str = _p(
-        "neighbours",
-        "who interferes at receiver k in (25): 'neighbours' = every GD linked to k (the "
-        "paper's set L), 'cluster' = only k's cluster (one FDMA channel per cluster)",
+        "cluster",
+        "who interferes at receiver k in (25): 'cluster' = only k's cluster (one FDMA "
+        "channel per cluster, so Algorithm 2 depends on Algorithm 1's partition), "
+        "'neighbours' = every GD linked to k",
         "open; docs/model.md",
     )
     shadowing_truncation_sigma: float = _p(
@@ -124,7 +127,13 @@ class Params:
     )
     cpu_cycles_per_s: float = _p(1e10, "TDCC CPU speed of t_o in (13)", "Sec. II.B.2")
     cpu_cycles_per_bit: float = _p(1000.0, "CPU cycles per cached bit for t_o in (13)", "open")
-    lora_rate_cap: bool = _p(False, "cap the D2V rate at the LoRa bit rate", "open")
+    data_rate: str = _p(
+        "lora",
+        "bit rate of every data transmission (D2V uploads, Only D2D hops, relay transfers): "
+        "'lora' = the LoRa PHY rate SF BW / 2^SF CR of Sec. II.A (never above the Shannon "
+        "capacity), 'shannon' = the Shannon capacity B log2(1 + SINR)",
+        "Sec. II.A; docs/model.md",
+    )
     d2v_interference: bool = _p(
         False, "TDCCs of one UAV interfere in (30) (false: FDMA channels)", "open"
     )
@@ -253,6 +262,7 @@ _NON_NEGATIVE = {
 _CHOICES = {
     "power_solver": ("closed_form", "cvxpy"),
     "interference_scope": ("neighbours", "cluster"),
+    "data_rate": DATA_RATES,
     "controller_gains": ("tuned", "table_ii"),
 }
 

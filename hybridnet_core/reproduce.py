@@ -4,7 +4,8 @@ Each run (:func:`run_one`) builds a scenario of N GDs on the default scenario's 
 settings with its own seed, establishes the D2D network (Algorithm 3, TOPSIS) and the D2V
 network (Algorithm 4), evaluates the four benchmark schemes (:mod:`hybridnet_core.baselines`)
 and records what Figs. 6-8 plot. :func:`aggregate` summarises the runs per N (mean and
-sample standard deviation over the seeds) and :func:`write_report` writes
+sample standard deviation over the seeds, and a 95 % Student-t interval of the mean) and
+:func:`write_report` writes
 ``reproduction.md`` (one table of every number the section reports beside ours),
 ``reproduction.json`` (the raw runs) and ``img/reproduction_*.png``. Runs go in parallel
 over processes (:func:`reproduce`); the worker is a top-level function with picklable
@@ -13,7 +14,6 @@ arguments, so the spawn start method works.
 
 from __future__ import annotations
 
-import json
 import math
 import multiprocessing
 import os
@@ -26,9 +26,19 @@ from typing import Any
 
 import numpy as np
 
+from hybridnet_core.configuration.efficiency import GAMMAS
+
 DEFAULT_SIZES: tuple[int, ...] = (50, 100, 150, 200)
-DEFAULT_RUNS = 3
-GAMMAS: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+DEFAULT_RUNS = 10
+DEFAULT_OUT = "out/reproduce"
+#: Real-terrain windows of ``../shared/data`` (3 km x 3 km, as the paper's ASTER window),
+#: run at N = 200 with the same seeds: (file, x0_m, y0_m) of the window's south-west corner.
+DEM_WINDOWS: dict[str, tuple[str, float, float]] = {
+    "SRTM Big Tujunga (steep)": ("srtm_bigtujunga30m_utm11.tif", 12000.0, 6000.0),
+    "HydroSHEDS Fort Worth (gentle)": ("hydrosheds_fortworth_3s_wgs84.tif", 12000.0, 12000.0),
+}
+DEM_WINDOW_N = 200
+DEFAULT_DEM_DIR = Path(__file__).resolve().parents[2] / "shared" / "data"
 SCHEMES: tuple[str, ...] = ("only_d2d", "static_d2v", "dynamic_d2v", "hybrid_relay")
 SCHEMES_WITH_OURS: tuple[str, ...] = ("ours", *SCHEMES)
 CP_SCHEMES: tuple[str, ...] = (
@@ -46,26 +56,39 @@ FIGURES: tuple[str, ...] = (
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of the grid: N GDs, a scenario seed and the area."""
+    """One run of the grid: N GDs, a scenario seed and the area; a real-DEM window if named.
+
+    ``window`` is a key of :data:`DEM_WINDOWS` and ``dem_dir`` the folder of its file; without
+    one the run is on the default scenario's synthetic terrain.
+    """
 
     n: int
     seed: int
     width_m: float = 3000.0
     height_m: float = 3000.0
+    window: str | None = None
+    dem_dir: str | None = None
+
+    @property
+    def group(self) -> int | str:
+        """What the run is summarised under: its N, or its DEM window."""
+        return self.window if self.window is not None else self.n
 
 
 @dataclass(frozen=True)
 class Summary:
-    """Mean and sample standard deviation (ddof = 1) of one metric over the runs of one N.
+    """Mean, sample standard deviation (ddof = 1) and 95 % interval of one metric, one group.
 
-    ``count`` runs gave a finite value out of ``total``; ``std`` is NaN below two values and
-    ``mean`` NaN with none.
+    ``count`` runs gave a finite value out of ``total``; ``std`` and ``ci95`` (the half-width
+    t_{0.975, count - 1} std / sqrt(count) of the Student-t interval of the mean) are NaN
+    below two values and ``mean`` NaN with none.
     """
 
     mean: float
     std: float
     count: int
     total: int
+    ci95: float = math.nan
 
 
 def run_scenario(spec: RunSpec) -> Any:
@@ -78,20 +101,27 @@ def run_scenario(spec: RunSpec) -> Any:
 
     base = load_scenario()
     t = base.terrain
+    terrain: dict[str, Any] = {
+        "source": "synthetic",
+        "relief_m": t.relief_m,
+        "cell_m": t.cell_m,
+        "base_m": t.base_m,
+        "roughness": t.roughness,
+    }
+    if spec.window is not None:
+        name, x0, y0 = DEM_WINDOWS[spec.window]
+        path = Path(spec.dem_dir or DEFAULT_DEM_DIR) / name
+        terrain = {"source": "geotiff", "path": str(path), "x0_m": x0, "y0_m": y0}
     doc = {
         "seed": spec.seed,
         "area": {"width_m": spec.width_m, "height_m": spec.height_m},
-        "terrain": {
-            "source": "synthetic",
-            "relief_m": t.relief_m,
-            "cell_m": t.cell_m,
-            "base_m": t.base_m,
-            "roughness": t.roughness,
-        },
+        "terrain": terrain,
         "gds": {"count": spec.n},
         "eoc": {"x_m": base.eoc_xy_m[0], "y_m": base.eoc_xy_m[1]},
     }
-    scenario = parse_scenario(doc, base_dir=None, source=f"reproduce N={spec.n} seed={spec.seed}")
+    where = spec.window or "synthetic"
+    source = f"reproduce {where} N={spec.n} seed={spec.seed}"
+    scenario = parse_scenario(doc, base_dir=None, source=source)
     return replace(scenario, params=base.params)
 
 
@@ -139,6 +169,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     from hybridnet_core.baselines import (
         LABELS,
         common_reference_ee,
+        ee_gain_percent,
         evaluate_baselines,
         ours_result,
     )
@@ -158,10 +189,20 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
         part.graph.adjacency(), c_max=p.c_max, seed=stage_seed(scenario.seed, "optimiser")
     )
     cp_q = {k: float(v.modularity) for k, v in cp.items() if k.startswith("cp_")}
+    g = part.graph
+    links = set(zip(g.src.tolist(), g.dst.tolist(), strict=True))
+    one_way = sum((k, i) not in links for i, k in links)
     metrics: dict[str, float | None] = {
         "modularity": part.modularity,
+        "modularity_first": part.modularity_history[0],
+        "modularity_rise": part.modularity - part.modularity_history[0],
+        "algorithm3_iterations": float(len(part.modularity_history)),
+        "algorithm3_converged": 1.0 if part.converged else 0.0,
+        "algorithm3_cycled": 1.0 if part.cycle else 0.0,
         "modularity_gap_cp": part.modularity - max(cp_q.values()),
         "clusters": float(part.num_clusters),
+        # A link whose reverse is missing makes the directed CP differ from the undirected.
+        "one_way_links_pct": 100.0 * one_way / len(links) if links else 0.0,
         **{f"q_{k}": v for k, v in cp_q.items()},
     }
     series: dict[str, Any] = {
@@ -170,6 +211,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     }
     record: dict[str, Any] = {
         "n": spec.n,
+        "group": spec.group,
+        "window": spec.window,
         "seed": spec.seed,
         "width_m": spec.width_m,
         "height_m": spec.height_m,
@@ -191,7 +234,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     f_ec = np.array([q.ec_j for q in front])
     ee_gamma = _front_ee_by_gamma(f_ert, f_ec)
     results = {"ours": ours_result(net), **evaluate_baselines(net)}
-    ee = common_reference_ee({k: (r.ert_s, r.ec_j) for k, r in results.items()}, p.ee_gamma)
+    ee = common_reference_ee(results, p.ee_gamma, [(q.ert_s, q.ec_j) for q in front])
     metrics.update(
         {
             "tdccs": float(net.tdcc_gd.size),
@@ -206,19 +249,22 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
             "oc_saving_pct": 100.0 * (1.0 - oc / uv) if uv > 0 else float("nan"),
             "motion_ec_per_uav_kj": float(moving.mean()) / 1e3 if moving.size else float("nan"),
             "ee_chosen": net.configuration.chosen.ee,
+            "front_points": float(len(front)),
         }
     )
-    for g, v in ee_gamma.items():
-        metrics[f"ee_gamma_{g}"] = v
+    for gamma, v in ee_gamma.items():
+        metrics[f"ee_gamma_{gamma}"] = v
     for name, r in results.items():
         metrics[f"ert_s_{name}"] = r.ert_s
         metrics[f"ec_kj_{name}"] = r.ec_j / 1e3
         metrics[f"served_pct_{name}"] = 100.0 * r.served_fraction
         metrics[f"uavs_{name}"] = float(r.num_uavs)
         metrics[f"within_emax_{name}"] = 1.0 if r.within_e_max else 0.0
-        metrics[f"ee_{name}"] = ee[name]
+        metrics[f"complete_pct_{name}"] = 100.0 if r.complete else 0.0
+        metrics[f"bits_per_j_{name}"] = r.bits_per_joule
+        metrics[f"ee_{name}"] = ee[name]  # NaN (not counted) unless complete
         if name != "ours":
-            metrics[f"ee_gain_pct_{name}"] = 100.0 * (ee["ours"] / ee[name] - 1.0)
+            metrics[f"ee_gain_pct_{name}"] = ee_gain_percent(ee["ours"], ee[name])[0]
     series.update(
         {
             "path_loss_db": [h.mean_path_loss_db for h in hist],
@@ -239,6 +285,10 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
                 name: {
                     "label": LABELS[name],
                     **{k: v for k, v in asdict(r).items() if k not in ("name", "details")},
+                    "complete": r.complete,
+                    "incomplete_reason": r.incomplete_reason,
+                    "ee": None if math.isnan(ee[name]) else ee[name],
+                    "ee_unbounded": math.isinf(ee[name]),
                     "details": {k: float(v) for k, v in r.details.items()},
                 }
                 for name, r in results.items()
@@ -267,31 +317,38 @@ def _jsonable(obj: Any) -> Any:
     raise TypeError(f"not JSON-ready: {type(obj).__name__}")
 
 
-def aggregate(records: Iterable[Mapping[str, Any]]) -> dict[str, dict[int, Summary]]:
-    """Per metric and N: mean and sample std (ddof = 1) over the runs' finite values.
+def aggregate(records: Iterable[Mapping[str, Any]]) -> dict[str, dict[Any, Summary]]:
+    """Per metric and group (N, or a DEM window): mean, sample std (ddof = 1), 95 % interval.
 
-    A metric missing from a run, or None/NaN there (e.g. the EE of a scheme that served no
-    GD), does not count; ``Summary.total`` is the number of runs of that N.
+    A metric missing from a run, or None/NaN there (e.g. the EE of an incomplete scheme),
+    does not count; ``Summary.total`` is the number of runs of that group.
     """
+    from scipy.stats import t as student_t
+
     recs = list(records)
-    totals: dict[int, int] = {}
-    values: dict[str, dict[int, list[float]]] = {}
+    totals: dict[Any, int] = {}
+    values: dict[str, dict[Any, list[float]]] = {}
     for r in recs:
-        n = int(r["n"])
-        totals[n] = totals.get(n, 0) + 1
+        grp = r.get("group", r["n"])
+        totals[grp] = totals.get(grp, 0) + 1
         for key, v in (r.get("metrics") or {}).items():
             bucket = values.setdefault(key, {})
-            bucket.setdefault(n, [])
+            bucket.setdefault(grp, [])
             if v is not None and math.isfinite(float(v)):
-                bucket[n].append(float(v))
-    out: dict[str, dict[int, Summary]] = {}
-    for key, by_n in values.items():
+                bucket[grp].append(float(v))
+    out: dict[str, dict[Any, Summary]] = {}
+    for key, by_g in values.items():
         out[key] = {}
-        for n in sorted(totals):
-            vals = by_n.get(n, [])
-            mean = float(np.mean(vals)) if vals else float("nan")
-            std = float(np.std(vals, ddof=1)) if len(vals) >= 2 else float("nan")
-            out[key][n] = Summary(mean, std, len(vals), totals[n])
+        for grp in totals:
+            vals = by_g.get(grp, [])
+            mean = float(np.mean(vals)) if vals else math.nan
+            std = float(np.std(vals, ddof=1)) if len(vals) >= 2 else math.nan
+            ci = (
+                float(student_t.ppf(0.975, len(vals) - 1) * std / math.sqrt(len(vals)))
+                if len(vals) >= 2
+                else math.nan
+            )
+            out[key][grp] = Summary(mean, std, len(vals), totals[grp], ci)
     return out
 
 
@@ -312,14 +369,24 @@ _WHY_Q = (
     "scale; ours is networkx's directed weighted modularity (docs/model.md, (8), (17))."
 )
 _WHY_GAIN = (
-    "Benchmarks are our definitions (docs/model.md). EE (49) with one common "
-    "N(.) = value / max over ours + the four (docs/model.md, (49)) rewards low ERT and EC "
-    "whatever the coverage: a scheme that serves fewer GDs (see the scheme table) flies "
-    "less and scores higher; Only D2D needs no flight at all (ms, mJ)."
+    "Like for like: the same task (every GD's data at the EOC within E_max) and one min-max "
+    "N(.) over our front and the complete schemes (docs/model.md, EE with one common "
+    "reference); a run counts only where both are complete, the count says in how many. "
+    "Benchmarks are our definitions (docs/model.md); an incomplete scheme gets no EE."
 )
 
 ROWS: tuple[Row, ...] = (
     Row("Q at convergence (Fig. 6)", "1.1 / 1.3 / 1.4 / 2.6", "modularity", 3, _WHY_Q),
+    Row(
+        "Q rise from Algorithm 3's first iteration (Fig. 6 convergence)",
+        "rises, then converges",
+        "modularity_rise",
+        3,
+        "interference_scope: cluster (default; docs/model.md, Algorithm 3): power control "
+        "(Algorithm 2) sees only the receiver's cluster, so each partition changes the powers "
+        "and weights and the next partition; Algorithm 3 keeps its best C_i and stops on a "
+        "cycle. See the Algorithm 3 table below for how many runs converged.",
+    ),
     Row(
         "Q(Algorithm 3) minus the best CP scheme (Fig. 6)",
         '> 0 ("higher Q than benchmark schemes")',
@@ -327,6 +394,16 @@ ROWS: tuple[Row, ...] = (
         3,
         "CP baselines as defined in docs/model.md (The Fig. 6 comparison schemes), same "
         "measure (17).",
+    ),
+    Row(
+        "D2D links without their reverse, % (CP directed vs undirected, Fig. 6)",
+        "not stated",
+        "one_way_links_pct",
+        2,
+        "One shadowing draw per GD pair, the same P_max and terrain both ways: a pair closes "
+        "in both directions or in neither, and Algorithm 2's SINR check never removed one "
+        "direction here, so CP with directed edges (both directions needed) equals CP with "
+        "undirected edges (docs/model.md, The Fig. 6 comparison schemes).",
     ),
     Row(
         "Average D2V path loss at convergence, dB (Fig. 7(a))",
@@ -342,17 +419,21 @@ ROWS: tuple[Row, ...] = (
         "Average latency, first Algorithm 4 iteration, s (Fig. 7(b))",
         "11.04",
         "latency_s_first",
-        4,
-        "T_i (13) of a whole cluster at the Shannon rate of a 1 MHz D2V link is milliseconds "
-        "(docs/model.md, (13)); the paper's seconds need a rate it does not state.",
+        3,
+        "T_i (13) at the LoRa rate of Sec. II.A, R_b = SF BW / 2^SF CR = 156.25 kbit/s "
+        "(52.4 ms per 1024-byte packet, a cluster's cache is |c| packets; docs/model.md, "
+        "(13)). The paper's 11.04 s would need about 7 times our mean cluster size or a "
+        "slower rate than the one it states.",
     ),
     Row(
         "Average latency, last Algorithm 4 iteration, s (Fig. 7(b))",
         "4.20",
         "latency_s_last",
-        4,
-        "As above; Algorithm 4 stops when the chosen x and assignment repeat, usually after "
-        "2 iterations (docs/model.md, Algorithm 4).",
+        3,
+        "At the LoRa rate t_d depends neither on the hover point nor on the power, so the "
+        "hover-point updates of Algorithm 4 cannot shorten it (the paper's fall from 11.04 "
+        "to 4.20 s needs a rate that follows the SINR); Algorithm 4 stops when the chosen x "
+        "and assignment repeat, usually after 2 iterations (docs/model.md, Algorithm 4).",
     ),
     Row(
         "OC flight-time saving over UV, % (Fig. 7(c))",
@@ -377,9 +458,10 @@ ROWS: tuple[Row, ...] = (
         "4.85 / 4.75 / 4.51 / 4.18",
         "ee_chosen",
         3,
-        "N(.) divides by the front's worst value (docs/model.md, (49)), so EE stays in "
-        "[1, 2] for a front whose objectives vary by less than 2x; the paper's normalisation "
-        "is unstated.",
+        "(49) with min-max N(.) over the front, as Sec. IV says (docs/model.md, (49)). With "
+        "Gamma = 0.5 the end points of a front score 2 and a knee point 2 / (N_ERT + N_EC); "
+        "our fronts hold one point per UAV count (at the LoRa rate the powers sit at their "
+        "lower bound), 3-5 points, so the knee is less pronounced than the paper's.",
     ),
     *(
         Row(
@@ -388,12 +470,12 @@ ROWS: tuple[Row, ...] = (
             f"ee_gamma_{g:.2f}",
             3,
             (
-                "Same N(.) as above: EE at Gamma = 0 is max/min EC over the front, at "
-                "Gamma = 1 max/min ERT; it rises with Gamma only if ERT varies more than EC "
-                "along the front (docs/model.md, (49))."
+                "Same min-max N(.) as above on the same front. Gamma = 0 and 1 are left out: "
+                "there the best point of the single weighted objective has N = 0 and (49) is "
+                "unbounded (docs/model.md, (49))."
             )
             if k == 0
-            else "As for Gamma = 0.",
+            else "As for the first Gamma.",
         )
         for k, g in enumerate(GAMMAS)
     ),
@@ -410,8 +492,7 @@ ROWS: tuple[Row, ...] = (
         "20",
         "ee_gain_pct_dynamic_d2v",
         1,
-        "As for Only D2D; Dynamic D2V serves every GD, as ours, so this is the like-for-like "
-        "comparison.",
+        "As for Only D2D.",
     ),
     Row(
         "Our EE gain over the Hybrid scheme, % (Fig. 8(e))",
@@ -424,13 +505,17 @@ ROWS: tuple[Row, ...] = (
 
 
 def format_summary(s: Summary | None, digits: int) -> str:
-    """``mean ± std`` (``mean`` alone for one value; ``n/a`` for none), runs noted if missing."""
+    """``mean ± std [95 % interval]`` (``mean`` alone for one value; ``n/a`` for none), and
+    the runs counted when not all did."""
     if s is None or s.count == 0:
         return "n/a"
     text = _num(s.mean, digits)
     if s.count >= 2:
         # The spread in the mean's format: a fixed-point mean gets a fixed-point std.
-        text += f" ± {_num(s.std, digits) if 'e' in text else f'{s.std:.{digits}f}'}"
+        def fmt(v: float) -> str:
+            return _num(v, digits) if "e" in text else f"{v:.{digits}f}"
+
+        text += f" ± {fmt(s.std)} [{fmt(s.mean - s.ci95)}, {fmt(s.mean + s.ci95)}]"
     if s.count < s.total:
         text += f" ({s.count}/{s.total} runs)"
     return text
@@ -443,34 +528,45 @@ def _num(v: float, digits: int) -> str:
     return f"{v:.{digits}f}"
 
 
-def table_markdown(summary: Mapping[str, Mapping[int, Summary]], sizes: Sequence[int]) -> str:
-    """The one table of Section IV's numbers: paper, ours per N, why they differ."""
-    head = "| quantity | paper (N = " + " / ".join(str(n) for n in sizes) + " where per N) | "
-    head += " | ".join(f"ours, N = {n}" for n in sizes) + " | why they differ |"
+def group_label(group: int | str) -> str:
+    """``N = 200`` for a synthetic size, the window's name for a DEM window."""
+    return f"N = {group}" if isinstance(group, int) else str(group)
+
+
+def table_markdown(
+    summary: Mapping[str, Mapping[Any, Summary]],
+    sizes: Sequence[int | str],
+    rows: Sequence[Row] = ROWS,
+) -> str:
+    """The one table of Section IV's numbers: paper, ours per group, why they differ."""
+    head = "| quantity | paper (N = 50 / 100 / 150 / 200 where per N) | "
+    head += " | ".join(f"ours, {group_label(n)}" for n in sizes) + " | why they differ |"
     lines = [head, "|" + " --- |" * (len(sizes) + 3)]
-    for row in ROWS:
+    for row in rows:
         cells = [format_summary(summary.get(row.metric, {}).get(n), row.digits) for n in sizes]
         lines.append(f"| {row.quantity} | {row.paper} | " + " | ".join(cells) + f" | {row.why} |")
     return "\n".join(lines)
 
 
 _SCHEME_ROWS: tuple[tuple[str, str, int], ...] = (
-    ("ERT (42), s", "ert_s", 1),
-    ("EC (43), kJ", "ec_kj", 1),
+    ("runs complete (every GD's data, within E_max), %", "complete_pct", 0),
     ("GDs served, %", "served_pct", 1),
+    ("ERT (42), s (over what it delivered)", "ert_s", 1),
+    ("EC (43), kJ (over what it delivered)", "ec_kj", 1),
+    ("delivered bits per joule", "bits_per_j", 3),
     ("UAVs", "uavs", 2),
-    ("EE (49), common reference", "ee", 3),
+    ("EE (49), common reference (complete runs only)", "ee", 3),
 )
 
 
 def scheme_table_markdown(
-    summary: Mapping[str, Mapping[int, Summary]], sizes: Sequence[int]
+    summary: Mapping[str, Mapping[Any, Summary]], sizes: Sequence[int | str]
 ) -> str:
-    """Supporting numbers (not in the paper): each scheme's ERT, EC, coverage, UAVs and EE."""
+    """Supporting numbers (not in the paper): each scheme's task, coverage, ERT, EC and EE."""
     from hybridnet_core.baselines import LABELS
 
     lines = [
-        "| scheme | quantity | " + " | ".join(f"N = {n}" for n in sizes) + " |",
+        "| scheme | quantity | " + " | ".join(group_label(n) for n in sizes) + " |",
         "|" + " --- |" * (len(sizes) + 2),
     ]
     for name in SCHEMES_WITH_OURS:
@@ -482,6 +578,40 @@ def scheme_table_markdown(
     return "\n".join(lines)
 
 
+_ALGORITHM3_ROWS: tuple[tuple[str, str, int], ...] = (
+    ("Q of iteration 1 (C_0 is one cluster)", "modularity_first", 3),
+    ("Q kept", "modularity", 3),
+    ("iterations", "algorithm3_iterations", 2),
+    ("runs converged (line 7), %", "algorithm3_converged", 2),
+    ("runs that entered a cycle, %", "algorithm3_cycled", 2),
+)
+
+
+def algorithm3_table_markdown(
+    summary: Mapping[str, Mapping[Any, Summary]], sizes: Sequence[int | str]
+) -> str:
+    """How Algorithm 3 ran: first and kept Q, iterations, converged and cycling runs."""
+    lines = [
+        "| quantity | " + " | ".join(group_label(n) for n in sizes) + " |",
+        "|" + " --- |" * (len(sizes) + 1),
+    ]
+    for label, key, digits in _ALGORITHM3_ROWS:
+        scale = 100.0 if label.endswith("%") else 1.0
+        cells = []
+        for n in sizes:
+            sm = summary.get(key, {}).get(n)
+            if sm is not None and scale != 1.0:
+                sm = replace(sm, mean=sm.mean * scale, std=sm.std * scale, ci95=sm.ci95 * scale)
+            cells.append(format_summary(sm, digits))
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _window_text(window: str) -> str:
+    name, x0, y0 = DEM_WINDOWS[window]
+    return f"`{name}` from x0 = {x0:g} m, y0 = {y0:g} m"
+
+
 def write_report(
     records: Sequence[Mapping[str, Any]],
     out_dir: str | Path,
@@ -490,8 +620,16 @@ def write_report(
     runs: int,
     jobs: int,
     elapsed_s: float,
+    windows: Sequence[str] = (),
+    note: str = "",
 ) -> dict[str, Path]:
-    """Write ``reproduction.md``, ``reproduction.json`` and the figures into ``out_dir``."""
+    """Write ``reproduction.md``, ``reproduction.json`` and the figures into ``out_dir``.
+
+    ``windows`` are the DEM windows run (their records have ``group`` = the window name);
+    ``note`` is a line for the report (e.g. why the DEM windows were skipped).
+    """
+    from hybridnet_core.report.strict_json import write_json
+
     out = Path(out_dir)
     (out / "img").mkdir(parents=True, exist_ok=True)
     summary = aggregate(records)
@@ -500,19 +638,22 @@ def write_report(
     doc = {
         "schema": SCHEMA,
         "sizes": list(sizes),
+        "windows": list(windows),
         "runs": runs,
         "jobs": jobs,
         "elapsed_s": elapsed_s,
         "records": list(records),
         "summary": {k: {str(n): asdict(s) for n, s in by_n.items()} for k, by_n in summary.items()},
     }
-    paths["json"].write_text(json.dumps(_jsonable(doc), indent=1) + "\n")
-    figs = plot_reproduction(records, out / "img", sizes=sizes, summary=summary)
+    write_json(paths["json"], _jsonable(doc), indent=1)
+    synthetic = [r for r in records if r.get("window") is None]
+    figs = plot_reproduction(synthetic, out / "img", sizes=sizes, summary=summary)
     paths.update({f.stem: f for f in figs})
     run_time = [float(r["elapsed_s"]) for r in records]
     seeds = sorted({int(r["seed"]) for r in records})
     areas = sorted({(float(r["width_m"]), float(r["height_m"])) for r in records})
     area = ", ".join(f"{w / 1e3:g} km x {h / 1e3:g} km" for w, h in areas)
+    groups: list[int | str] = [*sizes, *windows]
     text = [
         "# Reproduction of Section IV",
         "",
@@ -524,18 +665,33 @@ def write_report(
         f"({', '.join(str(s) for s in seeds)}), on a {area} area with the default "
         "scenario's synthetic-terrain settings (relief 150 m) and params; terrain, GD "
         "placement and shadowing all follow the run's seed. "
-        f"{len(records)} runs in {elapsed_s:.1f} s wall time on {jobs} worker(s) "
+        + (
+            f"Plus {len(windows)} real-DEM window(s) of `../shared/data` at N = {DEM_WINDOW_N} "
+            f"with the same seeds: {', '.join(windows)} "
+            f"({', '.join(_window_text(w) for w in windows)}). "
+            if windows
+            else ""
+        )
+        + f"{len(records)} runs in {elapsed_s:.1f} s wall time on {jobs} worker(s) "
         f"(per run {min(run_time):.1f}-{max(run_time):.1f} s).",
         "",
-        "Ours is mean ± sample standard deviation over the seeds. Nothing below is tuned to "
-        "the paper; the last column says which modelling choice makes the difference. The "
-        "four benchmark schemes are defined in `docs/model.md`.",
+        "Ours is mean ± sample standard deviation over the seeds, then the 95 % Student-t "
+        'interval of the mean in brackets; "(k/R runs)" says a value exists in only k of '
+        "the R runs (an EE gain exists only where both schemes did the whole task). Nothing "
+        "below is tuned to the paper; the last column says which modelling choice makes the "
+        "difference. The four benchmark schemes are defined in `docs/model.md`.",
         "",
     ]
+    if note:
+        text += [note, ""]
     if failed:
         text += [
             f"{len(failed)} run(s) had no feasible D2V configuration and count only in the D2D "
-            "rows: " + "; ".join(f"N={r['n']} seed={r['seed']}: {r['error']}" for r in failed),
+            "rows: "
+            + "; ".join(
+                f"{group_label(r.get('group', r['n']))} seed={r['seed']}: {r['error']}"
+                for r in failed
+            ),
             "",
         ]
     text += [
@@ -543,12 +699,28 @@ def write_report(
         "",
         table_markdown(summary, sizes),
         "",
-        "## Supporting numbers: every scheme on the same scenarios",
+    ]
+    if windows:
+        text += [
+            f"## The same numbers on real terrain (N = {DEM_WINDOW_N})",
+            "",
+            table_markdown(summary, windows),
+            "",
+        ]
+    text += [
+        "## Algorithm 3: how the iterations ran",
         "",
-        "Not in the paper; needed to read the EE gains. ERT and EC are over the GDs a scheme "
-        "serves; EE uses one reference per run (ours + the four schemes, Gamma = 0.5).",
+        algorithm3_table_markdown(summary, groups),
         "",
-        scheme_table_markdown(summary, sizes),
+        "## Supporting numbers: every scheme on the same task",
+        "",
+        "Not in the paper; needed to read the EE gains. Every scheme has one task: every GD's "
+        "data at the EOC, every UAV within E_max. A scheme that did not do it in a run is "
+        "incomplete there: its ERT and EC are over what it delivered, it gets no EE and no "
+        "gain is taken against it; delivered bits per joule is given for all. EE (49) is "
+        "min-max over our front and the complete schemes of the run (Gamma = 0.5).",
+        "",
+        scheme_table_markdown(summary, groups),
         "",
         "## Figures",
         "",
@@ -707,12 +879,25 @@ def plot_reproduction(
         for a, key in ((axes[1, 1], f"ee_{name}"), (axes[1, 2], f"served_pct_{name}")):
             _bars(a, pos, summary, key, sizes, width, LABELS[name], spread=False)
             _dots(a, pos, ok, key, sizes)
+        # How many runs each EE bar is over: an incomplete run has no EE (no bar at all).
+        for p_k, n in zip(pos, sizes, strict=True):
+            sm = summary.get(f"ee_{name}", {}).get(n)
+            done = sm.count if sm else 0
+            axes[1, 1].text(
+                p_k,
+                0.02,
+                f"{done}/{sm.total if sm else 0}",
+                rotation=90,
+                ha="center",
+                va="bottom",
+                fontsize=6,
+                transform=axes[1, 1].get_xaxis_transform(),
+            )
     axes[1, 1].set(
         xticks=x,
         xticklabels=[f"N = {n}" for n in sizes],
-        yscale="log",
-        ylabel="EE (49), common reference",
-        title="(e) schemes",
+        ylabel="EE (49), common min-max reference",
+        title="(e) schemes: EE over the runs each completed (k/R at the foot)",
     )
     axes[1, 2].set(
         xticks=x,
@@ -773,10 +958,12 @@ def reproduce(
     runs: int = DEFAULT_RUNS,
     *,
     jobs: int | None = None,
-    out_dir: str | Path = "docs",
+    out_dir: str | Path = DEFAULT_OUT,
     first_seed: int = 1,
     area_m: tuple[float, float] = (3000.0, 3000.0),
     progress: Callable[[str], None] | None = None,
+    windows: Sequence[str] = (),
+    dem_dir: str | Path | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, Path]]:
     """Run the grid ``sizes`` x ``runs`` seeds and write the report.
 
@@ -796,6 +983,9 @@ def reproduce(
         Width and height of the area.
     progress : callable(str), optional
         One line per finished run, e.g. ``[7/12] N=150 seed=2 done in 3.1 s``.
+    windows : sequence of str
+        Keys of :data:`DEM_WINDOWS` to run too, at N = :data:`DEM_WINDOW_N`, ``runs`` seeds
+        each; their files are read from ``dem_dir`` (default :data:`DEFAULT_DEM_DIR`).
 
     Returns
     -------
@@ -804,21 +994,37 @@ def reproduce(
     """
     if runs < 1:
         raise ValueError(f"runs must be >= 1 (got {runs})")
+    note = ""
     if not sizes or any(n < 1 for n in sizes):
         raise ValueError(f"sizes must be positive GD counts (got {list(sizes)})")
     workers = jobs if jobs is not None else (os.cpu_count() or 1)
     if workers < 1:
         raise ValueError(f"jobs must be >= 1 (got {jobs})")
     say = progress or (lambda _msg: None)
+    unknown = [w for w in windows if w not in DEM_WINDOWS]
+    if unknown:
+        raise ValueError(f"unknown DEM window {unknown[0]!r} (known: {', '.join(DEM_WINDOWS)})")
+    folder = str(dem_dir or DEFAULT_DEM_DIR)
+    missing = [w for w in windows if not (Path(folder) / DEM_WINDOWS[w][0]).is_file()]
+    if missing:
+        note = f"Real-DEM windows skipped (no file in {folder}): {', '.join(missing)}."
+        say(note)
+        windows = [w for w in windows if w not in missing]
     specs = [RunSpec(n, first_seed + k, *area_m) for n in sizes for k in range(runs)]
+    specs += [
+        RunSpec(DEM_WINDOW_N, first_seed + k, *area_m, window=w, dem_dir=folder)
+        for w in windows
+        for k in range(runs)
+    ]
     t0 = time.perf_counter()
     records: list[dict[str, Any]] = []
 
     def done(rec: dict[str, Any]) -> None:
         records.append(rec)
         extra = f" (no D2V configuration: {rec['error']})" if rec.get("error") else ""
+        where = f"{rec['window']} " if rec.get("window") else ""
         say(
-            f"[{len(records)}/{len(specs)}] N={rec['n']} seed={rec['seed']} done in "
+            f"[{len(records)}/{len(specs)}] {where}N={rec['n']} seed={rec['seed']} done in "
             f"{rec['elapsed_s']:.1f} s{extra}"
         )
 
@@ -834,9 +1040,16 @@ def reproduce(
             futures = [pool.submit(run_one, spec) for spec in specs]
             for fut in as_completed(futures):
                 done(fut.result())
-    records.sort(key=lambda r: (r["n"], r["seed"]))
+    records.sort(key=lambda r: (r.get("window") or "", r["n"], r["seed"]))
     elapsed = time.perf_counter() - t0
     paths = write_report(
-        records, out_dir, sizes=list(sizes), runs=runs, jobs=workers, elapsed_s=elapsed
+        records,
+        out_dir,
+        sizes=list(sizes),
+        runs=runs,
+        jobs=workers,
+        elapsed_s=elapsed,
+        windows=list(windows),
+        note=note,
     )
     return records, paths

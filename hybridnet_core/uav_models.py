@@ -40,7 +40,6 @@ class UavModels:
             p,
             cpu_cycles_per_s=p.cpu_cycles_per_s,
             cpu_cycles_per_bit=p.cpu_cycles_per_bit,
-            lora_rate_cap=p.lora_rate_cap,
             d2v_interference=p.d2v_interference,
         )
         # Plan within limits the flight controller can follow (docs/model.md, (36)).

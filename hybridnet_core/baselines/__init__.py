@@ -22,6 +22,8 @@ from hybridnet_core.baselines.common import (
     BaselineContext,
     BaselineResult,
     common_reference_ee,
+    delivered_bits,
+    ee_gain_percent,
     fleet_clearance_m,
 )
 from hybridnet_core.d2v_network import D2VNetwork
@@ -33,6 +35,7 @@ __all__ = [
     "BaselineResult",
     "baseline_context",
     "common_reference_ee",
+    "ee_gain_percent",
     "evaluate_baselines",
     "ours_result",
 ]
@@ -79,6 +82,7 @@ def ours_result(net: D2VNetwork) -> BaselineResult:
         ec_j=net.breakdown.ec_j,
         num_uavs=net.plan.num_uavs,
         served_fraction=served / net.d2d.world.devices.n,
+        delivered_bits=delivered_bits(p, served),
         within_e_max=bool((e_j <= p.e_max_j).all()),
         notes=(
             f"{net.tdcc_gd.size} TDCCs served by {net.plan.num_uavs} UAVs "

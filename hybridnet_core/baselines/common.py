@@ -10,8 +10,8 @@ times) and EC (43) (UAV energies plus ground transmit energies), with the rotorc
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -30,6 +30,11 @@ from hybridnet_core.uav_models import UavModels
 class BaselineResult:
     """ERT (42), EC (43) and coverage of one scheme on one scenario.
 
+    The task of every scheme is the same (docs/model.md, "What every scheme shares"):
+    deliver every GD's packet to the EOC with every UAV within E_max. A scheme that does not
+    is *incomplete*: its ERT and EC are those of what it did deliver, it gets no EE (49) and
+    no gain is computed against it.
+
     Attributes
     ----------
     name : str
@@ -43,6 +48,8 @@ class BaselineResult:
         UAVs dispatched (0 for Only D2D).
     served_fraction : float
         Fraction of the N GDs whose packet reaches the EOC, in [0, 1].
+    delivered_bits : float
+        Bits that reach the EOC: 8 mu per served GD (one packet each).
     within_e_max : bool
         Every UAV within E_max of (12)/(45).
     notes : str
@@ -56,9 +63,39 @@ class BaselineResult:
     ec_j: float
     num_uavs: int
     served_fraction: float
+    delivered_bits: float
     within_e_max: bool
     notes: str
     details: dict[str, float] = field(default_factory=dict, compare=False, hash=False)
+
+    @property
+    def complete(self) -> bool:
+        """Every GD's data delivered (sum chi_j = |M| of (12) over all of it), within E_max."""
+        return self.served_fraction == 1.0 and self.within_e_max
+
+    @property
+    def incomplete_reason(self) -> str | None:
+        """Why the scheme did not do the task, or None if it did."""
+        if self.complete:
+            return None
+        why = []
+        if self.served_fraction < 1.0:
+            why.append(f"delivers {100.0 * self.served_fraction:.1f} % of the GDs' data")
+        if not self.within_e_max:
+            why.append("a UAV exceeds E_max")
+        return "incomplete: " + " and ".join(why)
+
+    @property
+    def bits_per_joule(self) -> float:
+        """Delivered bits per joule of EC: a coverage-aware figure for every scheme."""
+        if not (self.delivered_bits > 0.0 and math.isfinite(self.ec_j) and self.ec_j > 0.0):
+            return math.nan
+        return self.delivered_bits / self.ec_j
+
+
+def delivered_bits(params: Params, served_gds: int) -> float:
+    """8 mu bits per GD whose packet reaches the EOC (one packet each, Table II's mu)."""
+    return 8.0 * params.packet_bytes * served_gds
 
 
 @dataclass(frozen=True)
@@ -209,28 +246,78 @@ def nearest_station(
 
 
 def common_reference_ee(
-    points: Mapping[str, tuple[float, float]], gamma: float
+    results: Mapping[str, BaselineResult],
+    gamma: float,
+    front: Sequence[tuple[float, float]] = (),
 ) -> dict[str, float]:
-    """EE (49) of several schemes with ONE normalisation N(.) over all of them.
+    """EE (49) of the complete schemes with ONE min-max normalisation N(.) over all of them.
 
     Parameters
     ----------
-    points : mapping of name to (ERT s, EC J)
-        Schemes with a NaN ERT or EC (nothing served) are left out of the reference and get
-        EE NaN.
+    results : mapping of name to result
+        Ours and the benchmark schemes. Incomplete ones get EE NaN and stay out of the
+        reference: they did not do the task (docs/model.md, "EE with one common reference").
     gamma : float
         Priority weight Gamma of (49).
+    front : sequence of (ERT s, EC J)
+        Our Pareto front, the set our configuration was chosen on; it is part of the
+        reference so that two or three complete schemes are not normalised onto {0, 1}.
 
     Returns
     -------
-    dict of name to EE; N(.) divides by the largest ERT and the largest EC of the set.
+    dict of name to EE; ``inf`` where (49) is unbounded (a scheme ideal in the reference).
     """
-    names = [k for k, (t, e) in points.items() if math.isfinite(t) and math.isfinite(e)]
-    out = {k: float("nan") for k in points}
+    names = [k for k, r in results.items() if r.complete]
+    out = {k: math.nan for k in results}
     if not names:
         return out
-    ert = np.array([points[k][0] for k in names])
-    ec = np.array([points[k][1] for k in names])
-    ee = energy_efficiency(ert, ec, gamma=gamma, reference_ert_s=ert, reference_ec_j=ec)
+    ert = np.array([results[k].ert_s for k in names])
+    ec = np.array([results[k].ec_j for k in names])
+    ref_ert = np.concatenate([ert, [q[0] for q in front]])
+    ref_ec = np.concatenate([ec, [q[1] for q in front]])
+    ee = energy_efficiency(ert, ec, gamma=gamma, reference_ert_s=ref_ert, reference_ec_j=ref_ec)
     out.update({k: float(v) for k, v in zip(names, ee, strict=True)})
     return out
+
+
+def ee_gain_percent(ee_ours: float, ee_scheme: float) -> tuple[float, str | None]:
+    """Our gain 100 (EE_ours / EE_scheme - 1) %, or NaN with the reason there is none.
+
+    A gain needs both schemes complete (a finite or unbounded EE, not NaN) and both EE
+    finite: an unbounded EE is the reference's ideal point, with no ratio to take.
+    """
+    if math.isnan(ee_ours) or math.isnan(ee_scheme):
+        return math.nan, "no gain: both schemes must be complete (same task)"
+    if math.isinf(ee_scheme):
+        return math.nan, (
+            "no gain: the scheme's EE is unbounded (it has the least ERT and the least EC "
+            "of the reference, better than ours in both)"
+        )
+    if math.isinf(ee_ours):
+        return math.nan, "no gain: our EE is unbounded (ours is best in ERT and EC)"
+    return 100.0 * (ee_ours / ee_scheme - 1.0), None
+
+
+def grow_fleet(first: int, last: int, attempt: Callable[[int], BaselineResult]) -> BaselineResult:
+    """The fixed-station schemes' fallback: more stations, up to the fleet, until complete.
+
+    ``attempt(m)`` evaluates the scheme with ``m`` UAVs. Returns the first complete result
+    from ``first`` to ``last`` UAVs; if none is complete, the one that delivers the most
+    (fewest UAVs on ties), reported incomplete. The notes say which counts were tried.
+    """
+    best: BaselineResult | None = None
+    tried: list[str] = []
+    for m in range(first, max(first, last) + 1):
+        r = attempt(m)
+        if r.complete:
+            best = r
+            break
+        tried.append(f"{m} UAVs: {100.0 * r.served_fraction:.1f} % served")
+        if best is None or r.served_fraction > best.served_fraction:
+            best = r
+    assert best is not None
+    if tried and best.complete:
+        return replace(best, notes=f"{best.notes}; fallback after {'; '.join(tried)}")
+    if tried and len(tried) > 1:
+        return replace(best, notes=f"{best.notes}; incomplete up to the fleet ({'; '.join(tried)})")
+    return best

@@ -12,11 +12,13 @@ mean hover point until the assignment repeats, as in Algorithm 4. The GDs transm
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
 from hybridnet_core.assignment.hungarian import assign_tdccs
-from hybridnet_core.baselines.common import BaselineContext, BaselineResult
+from hybridnet_core.baselines.common import BaselineContext, BaselineResult, delivered_bits
 from hybridnet_core.configuration.fleet import FleetPlan, plan_fleet
 from hybridnet_core.configuration.model import Breakdown, D2VConfigurationModel
 from hybridnet_core.d2v_network import start_reachable_tdccs
@@ -111,7 +113,7 @@ def evaluate(
             idx = np.array([k for k in range(n) if k not in bad], dtype=np.int64)
             if idx.size == 0:
                 return BaselineResult(
-                    NAME, float("nan"), float("nan"), 0, 0.0, True, "no GD reachable by a UAV"
+                    NAME, math.nan, math.nan, 0, 0.0, 0.0, True, "no GD reachable by a UAV"
                 )
             found = _smallest_feasible_fleet(ctx, idx, map_fn)
     else:
@@ -131,6 +133,7 @@ def evaluate(
         ec_j=parts.ec_j,
         num_uavs=m,
         served_fraction=idx.size / n,
+        delivered_bits=delivered_bits(ctx.params, idx.size),
         within_e_max=within,
         notes=notes,
         details={

@@ -15,14 +15,18 @@ counted at P_hover in EC and in the UAVs' times.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from scipy.cluster.vq import kmeans2
 
 from hybridnet_core.baselines.common import (
     BaselineContext,
     BaselineResult,
+    delivered_bits,
     fixed_altitude_m,
     fly_through,
+    grow_fleet,
     nearest_station,
     planned_clearance_m,
     takeoff_xyz,
@@ -84,10 +88,25 @@ def relay_schedule(
 
 
 def evaluate(ctx: BaselineContext) -> BaselineResult:
-    """M - 1 static BSs at the GDs' k-means centres and one relay UAV."""
+    """Our UAV count (at least 2), more BSs (up to the fleet) until every GD is served.
+
+    The fallback (:func:`~hybridnet_core.baselines.common.grow_fleet`) adds one static BS
+    at a time (k-means over the GDs again), the relay staying one UAV; at most one BS per GD.
+    """
+    p = ctx.params
+    n = ctx.gd_xyz.shape[0]
+    first = min(max(2, ctx.num_uavs), p.fleet_size)
+    last = min(p.fleet_size, n + 1)
+    result = grow_fleet(first, last, lambda m: evaluate_fleet(ctx, m))
+    if result.num_uavs != ctx.num_uavs and ctx.num_uavs < 2:
+        result = replace(result, notes=f"{result.notes}; at least 2 UAVs (one BS and the relay)")
+    return result
+
+
+def evaluate_fleet(ctx: BaselineContext, m: int) -> BaselineResult:
+    """``m - 1`` static BSs at the GDs' k-means centres and one relay UAV."""
     p = ctx.params
     models = ctx.models
-    m = min(max(2, ctx.num_uavs), p.fleet_size)
     nbs = m - 1
     gd = ctx.gd_xyz
     n = gd.shape[0]
@@ -170,8 +189,6 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
         f"centres + 1 relay; {served.size}/{n} GDs within the link budget "
         f"(per BS {count.tolist()}); BSs hover {bs_hover.max():.0f} s at most"
     )
-    if m != ctx.num_uavs:
-        notes += f"; {m} UAVs (needs at least one BS and the relay)"
     if not within:
         notes += "; a UAV exceeds E_max"
     return BaselineResult(
@@ -180,6 +197,7 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
         ec_j=ec,
         num_uavs=m,
         served_fraction=served.size / n,
+        delivered_bits=delivered_bits(p, served.size),
         within_e_max=within,
         notes=notes,
         details={

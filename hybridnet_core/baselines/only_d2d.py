@@ -13,14 +13,15 @@ the packets are scheduled store-and-forward (:func:`store_and_forward`).
 from __future__ import annotations
 
 import heapq
+import math
 from collections import deque
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from hybridnet_core.baselines.common import BaselineContext, BaselineResult
-from hybridnet_core.channel.rate import transmission_time_s
+from hybridnet_core.baselines.common import BaselineContext, BaselineResult, delivered_bits
+from hybridnet_core.channel.rate import data_rate_bps, lora_bit_rate_bps, transmission_time_s
 from hybridnet_core.clustering.graph import D2DGraph, LinkBudget, candidate_links, max_link_range_m
 from hybridnet_core.clustering.power import link_weights, update_power_matrix
 from hybridnet_core.params import SPEED_OF_LIGHT_M_S
@@ -218,17 +219,21 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
     """ERT and EC of collecting every GD's packet at the EOC over D2D links only.
 
     ERT is the arrival of the last packet at the EOC (hop time = packet airtime 8 mu / R at
-    the link's Shannon capacity, plus propagation d / c; queueing at the relays and at the
-    EOC follows from :func:`store_and_forward`); EC is the sum over every transmission of
-    P_ik times its airtime (the GDs' transmit energy, as E_i = P t_d). GDs without a path
-    to the EOC are unserved: ERT and EC are over the served GDs, ``served_fraction`` says
-    how many, and with none served both are NaN.
+    the link's data rate, ``data_rate``: LoRa by default, plus propagation d / c; queueing
+    at the relays and at the EOC follows from :func:`store_and_forward`); EC is the sum
+    over every transmission of P_ik times its airtime (the GDs' transmit energy, as
+    E_i = P t_d). GDs without a path to the EOC are unserved and the scheme has no fallback
+    for them (it has no UAV): it is then incomplete; ERT and EC are over the served GDs,
+    ``served_fraction`` says how many, and with none served both are NaN.
     """
     p = ctx.params
     n = ctx.d2d.world.devices.n
     graph = graph_with_eoc(ctx)
     xyz = np.vstack([ctx.gd_xyz, eoc_radio_xyz(ctx)])
-    airtime = transmission_time_s(p.packet_bytes, graph.capacity_bps)
+    lora_bps = lora_bit_rate_bps(p.spreading_factor, p.bandwidth_hz, p.coding_rate)
+    airtime = transmission_time_s(
+        p.packet_bytes, data_rate_bps(graph.capacity_bps, p.data_rate, lora_bps)
+    )
     distance = np.linalg.norm(xyz[graph.dst] - xyz[graph.src], axis=1)
     link_s = airtime + distance / SPEED_OF_LIGHT_M_S
     next_hop, link = route_to_eoc(graph, link_s, n)
@@ -237,9 +242,10 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
     if served.size == 0:
         return BaselineResult(
             NAME,
-            float("nan"),
-            float("nan"),
+            math.nan,
+            math.nan,
             0,
+            0.0,
             0.0,
             True,
             f"no GD reaches the EOC over D2D ({eoc_links} links into the EOC)",
@@ -259,6 +265,7 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
         ec_j=ec,
         num_uavs=0,
         served_fraction=served.size / n,
+        delivered_bits=delivered_bits(p, served.size),
         within_e_max=True,
         notes=(
             f"{served.size}/{n} GDs have a D2D path to the EOC ({eoc_links} links into it); "

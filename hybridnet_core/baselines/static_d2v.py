@@ -19,8 +19,10 @@ import numpy as np
 from hybridnet_core.baselines.common import (
     BaselineContext,
     BaselineResult,
+    delivered_bits,
     fixed_altitude_m,
     fly_through,
+    grow_fleet,
     nearest_station,
 )
 from hybridnet_core.energy.response_time import (
@@ -108,9 +110,18 @@ def station_terms(
 
 
 def evaluate(ctx: BaselineContext) -> BaselineResult:
-    """M = our UAV count at fixed grid stations; GDs upload directly at P_max."""
+    """Our UAV count at fixed grid stations, more (up to the fleet) until every GD is served.
+
+    GDs upload directly at P_max. The fallback re-lays the grid with one station more at a
+    time (:func:`~hybridnet_core.baselines.common.grow_fleet`): still fixed, still blind to
+    the GDs, as [7]'s static deployment.
+    """
+    return grow_fleet(ctx.num_uavs, ctx.params.fleet_size, lambda m: evaluate_fleet(ctx, m))
+
+
+def evaluate_fleet(ctx: BaselineContext, m: int) -> BaselineResult:
+    """``m`` UAVs at the fixed grid stations; GDs upload directly at P_max."""
     p = ctx.params
-    m = ctx.num_uavs
     width, height = ctx.area_m
     xy = grid_stations(m, width, height)
     d0 = ctx.clearance_m[:m]
@@ -140,6 +151,7 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
         ec_j=ec,
         num_uavs=m,
         served_fraction=served / n,
+        delivered_bits=delivered_bits(p, served),
         within_e_max=within,
         notes=(
             f"{m} stations at {altitude.mean():.0f} m ({grid_label(m)} grid); "

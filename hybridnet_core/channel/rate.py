@@ -24,3 +24,19 @@ def lora_bit_rate_bps(spreading_factor: int, bandwidth_hz: float, coding_rate: f
 def transmission_time_s(packet_bytes: float, rate_bps: ArrayLike) -> np.ndarray:
     """Time to send one packet of ``packet_bytes`` at ``rate_bps``: 8 mu / R."""
     return 8.0 * packet_bytes / np.asarray(rate_bps, dtype=float)
+
+
+def data_rate_bps(
+    capacity_bps: ArrayLike, model: str, lora_bps: float
+) -> np.ndarray:
+    """Bit rate of a data transmission over a link of Shannon capacity ``capacity_bps``.
+
+    ``model`` "lora": the LoRa PHY rate ``lora_bps`` of Sec. II.A, which no link carries
+    above its capacity (min of the two); "shannon": the capacity itself.
+    """
+    cap = np.asarray(capacity_bps, dtype=float)
+    if model == "lora":
+        return np.minimum(cap, lora_bps)
+    if model == "shannon":
+        return cap
+    raise ValueError(f"data_rate must be 'lora' or 'shannon' (got {model!r})")

@@ -7,7 +7,6 @@ errors answer at once.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Sequence
@@ -92,10 +91,21 @@ def _plan(args: argparse.Namespace) -> int:
     for gd, why in sorted(net.unreachable.items()):
         _log(f"  unreachable TDCC {int(d2d.world.devices.ids[gd])}: {why}")
     doc = plan_document(net, flown, comparison=run.comparison, baselines=run.baselines)
+    ee = "unbounded (one-point front)" if doc["ee"] is None else f"{doc['ee']:.3f}"
     _log(
         f"plan: {doc['config']['num_uavs']} UAVs, ERT {doc['ert_s']:.1f} s, "
-        f"EC {doc['ec_j'] / 1e3:.1f} kJ, EE {doc['ee']:.3f} in {time.perf_counter() - t0:.2f} s"
+        f"EC {doc['ec_j'] / 1e3:.1f} kJ, EE {ee} in {time.perf_counter() - t0:.2f} s"
     )
+    for name, row in doc["benchmarks"].items():
+        gain = row.get("ee_gain_percent")
+        _log(
+            f"  {name}: "
+            + (
+                f"EE {row['ee']:.3f}" + ("" if gain is None else f", our gain {gain:+.1f} %")
+                if row["ee"] is not None
+                else row.get("ee_reason", "")
+            )
+        )
     for u in doc["uavs"]:
         _log(
             f"  UAV {u['id']}: {len(u['tdccs'])} TDCCs, {len(u['waypoints'])} waypoints, "
@@ -121,17 +131,13 @@ def _positive_int(text: str) -> int:
 
 
 def _emit(path: str | None, doc: dict) -> None:
+    """Strict JSON (no NaN/Infinity) to ``path``, or to stdout without one."""
+    from hybridnet_core.report.strict_json import dumps, write_json
+
     if path:
-        _write(path, json.dumps(doc, indent=1) + "\n")
+        _log(f"JSON written to {write_json(path, doc, indent=1)}")
     else:
-        sys.stdout.write(json.dumps(doc) + "\n")
-
-
-def _write(path: str, text: str) -> None:
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(text)
-    _log(f"JSON written to {p}")
+        sys.stdout.write(dumps(doc) + "\n")
 
 
 def _log(message: str) -> None:

@@ -5,7 +5,7 @@ called directly with an :class:`argparse.Namespace`::
 
     from argparse import Namespace
     from hybridnet_core.cli.reproduce_cmd import run
-    run(Namespace(runs=3, jobs=2, out="docs", sizes=[50, 100, 150, 200], first_seed=1))
+    run(Namespace(runs=10, jobs=2, out="out/reproduce", sizes=[50, 100, 150, 200], first_seed=1))
 """
 
 from __future__ import annotations
@@ -20,15 +20,17 @@ from hybridnet_core.errors import ScenarioError
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``reproduce`` on the ``hybridnet`` sub-command parsers."""
-    from hybridnet_core.reproduce import DEFAULT_RUNS, DEFAULT_SIZES
+    from hybridnet_core.reproduce import DEFAULT_OUT, DEFAULT_RUNS, DEFAULT_SIZES
 
     p: argparse.ArgumentParser = subparsers.add_parser(
         "reproduce",
         help="run Section IV's experiment grid and write the reproduction report",
         description=(
             "Run N in {50, 100, 150, 200} with R seeds each (D2D network, Algorithm 4, the "
-            "four benchmark schemes) in parallel and write DIR/reproduction.md, "
-            "DIR/reproduction.json and DIR/img/reproduction_*.png."
+            "four benchmark schemes) in parallel, plus the real-DEM windows of "
+            "../shared/data at N = 200, and write DIR/reproduction.md, "
+            "DIR/reproduction.json and DIR/img/reproduction_*.png. --out docs regenerates "
+            "the committed docs/reproduction.md."
         ),
     )
     p.add_argument(
@@ -45,7 +47,23 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="J",
         help="worker processes (default: the CPU count; 1 runs in-process)",
     )
-    p.add_argument("--out", default="docs", metavar="DIR", help="output folder (default: docs)")
+    p.add_argument(
+        "--out", default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default: {DEFAULT_OUT})"
+    )
+    p.add_argument(
+        "--dem-dir",
+        dest="dem_dir",
+        default=None,
+        metavar="DIR",
+        help="folder of the real DEMs (default: ../shared/data beside the repository); "
+        "windows whose file is missing are skipped and the report says so",
+    )
+    p.add_argument(
+        "--no-dem",
+        dest="no_dem",
+        action="store_true",
+        help="run only the synthetic grid, not the real-DEM windows",
+    )
     p.add_argument(
         "--sizes",
         type=int,
@@ -69,7 +87,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Run the grid described by ``args`` (``runs``, ``jobs``, ``out``, optional ``sizes``,
     ``first_seed``); progress on stderr. Returns 0, or raises ScenarioError on bad args."""
-    from hybridnet_core.reproduce import DEFAULT_SIZES, reproduce
+    from hybridnet_core.reproduce import DEFAULT_SIZES, DEM_WINDOWS, reproduce
 
     sizes = list(getattr(args, "sizes", None) or DEFAULT_SIZES)
     first_seed = int(getattr(args, "first_seed", 1))
@@ -90,6 +108,8 @@ def run(args: argparse.Namespace) -> int:
         out_dir=args.out,
         first_seed=first_seed,
         progress=_log,
+        windows=() if getattr(args, "no_dem", False) else tuple(DEM_WINDOWS),
+        dem_dir=getattr(args, "dem_dir", None),
     )
     failed = sum(1 for r in records if r.get("error"))
     _log(

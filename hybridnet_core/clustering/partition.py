@@ -25,6 +25,14 @@ class Partition:
     modularity: float
     modularity_history: tuple[float, ...]
     converged: bool
+    cycle: int = 0  # period of the cycle Algorithm 3 entered, 0 if none (docs/model.md)
+
+    @property
+    def stopped(self) -> str:
+        """Why Algorithm 3 stopped: "tolerance" (line 7), "cycle" or "iteration_limit"."""
+        if self.converged:
+            return "tolerance"
+        return "cycle" if self.cycle else "iteration_limit"
 
     @property
     def num_clusters(self) -> int:
@@ -64,14 +72,19 @@ def partition_network(
     Returns
     -------
     Partition
-        ``modularity_history[i]`` is Q_{i+1}; the returned labels are the last C_i and
-        ``modularity`` equals ``modularity_history[-1]``.
+        ``modularity_history[i]`` is Q_{i+1}. Converged (line 7): the last C_i. Otherwise
+        the C_i of largest Q among the iterations (ties: the earliest), so a run that ends in
+        a cycle or on the limit returns the best partition (P1) it found, not whichever one
+        the parity of N picks. Algorithms 1 and 2 are deterministic, so once a C_i repeats an
+        earlier one the iteration is periodic: it stops there (``cycle`` = the period).
     """
     n = budget.n
     labels = np.zeros(n, dtype=np.int64)  # C_0: one cluster
     q_prev = 0.0  # Q_0 of C_0 is 0 by definition of (17)
     history: list[float] = []
+    iterates: list[tuple[np.ndarray, D2DGraph]] = []
     converged = False
+    cycle = 0
     graph: D2DGraph | None = None
     for i in range(1, params.partition_max_iterations + 1):
         if graph is not None and params.interference_scope != "cluster":
@@ -89,14 +102,28 @@ def partition_network(
         if abs(q_prev - q) <= params.partition_tolerance:  # line 7
             converged = True
             break
+        repeat = next(
+            (k for k, (old, _) in enumerate(iterates) if np.array_equal(old, labels)), None
+        )
+        iterates.append((labels, graph))
+        if repeat is not None:
+            cycle = len(iterates) - 1 - repeat
+            break
         q_prev = q
     assert graph is not None  # partition_max_iterations >= 1 is validated in Params
+    if not converged and iterates:
+        best = int(np.argmax(history[: len(iterates)]))
+        labels, graph = iterates[best]
+        q_best = history[best]
+    else:
+        q_best = history[-1] if history else 0.0
     return Partition(
         labels=labels,
         graph=graph,
-        modularity=history[-1] if history else 0.0,
+        modularity=q_best,
         modularity_history=tuple(history),
         converged=converged,
+        cycle=cycle,
     )
 
 

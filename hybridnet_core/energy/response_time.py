@@ -25,9 +25,9 @@ import numpy as np
 import numpy.typing as npt
 
 from hybridnet_core.channel.d2v import link_loss_db
-from hybridnet_core.channel.rate import lora_bit_rate_bps, shannon_capacity_bps
+from hybridnet_core.channel.rate import data_rate_bps, lora_bit_rate_bps, shannon_capacity_bps
 from hybridnet_core.errors import ScenarioError
-from hybridnet_core.params import SPEED_OF_LIGHT_M_S, Params, dbm_to_w
+from hybridnet_core.params import DATA_RATES, SPEED_OF_LIGHT_M_S, Params, dbm_to_w
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -46,6 +46,7 @@ _PARAMS_FIELDS = (
     "eta_los_db",
     "eta_nlos_db",
     "p_hover_w",
+    "data_rate",
 )
 
 # The D2V distance is floored at 1 m (far field), as the D2D distance is.
@@ -72,8 +73,9 @@ class ResponseTimeModel:
         CPU speed of t_o, 1e10 cycles/s (the paper's example in the text after (13)).
     cpu_cycles_per_bit : float
         Processing load of t_o, cycles per bit of the TDCC's data.
-    lora_rate_cap : bool
-        Cap the Shannon capacity at the LoRa bit rate SF BW / 2^SF CR.
+    data_rate : str
+        "lora" (default): the LoRa bit rate SF BW / 2^SF CR of Sec. II.A, capped at the
+        Shannon capacity; "shannon": the Shannon capacity B log2(1 + SINR).
     d2v_interference : bool
         Count the other TDCCs of the same UAV as interferers, as in (30).
     """
@@ -92,7 +94,7 @@ class ResponseTimeModel:
     p_hover_w: float = 99.4
     cpu_cycles_per_s: float = 1e10
     cpu_cycles_per_bit: float = 1000.0
-    lora_rate_cap: bool = False
+    data_rate: str = "lora"
     d2v_interference: bool = False
 
     def __post_init__(self) -> None:
@@ -112,9 +114,11 @@ class ResponseTimeModel:
         for name in ("eta_los_db", "eta_nlos_db", "cpu_cycles_per_bit"):
             _require(name, getattr(self, name), positive=False)
         _require("noise_dbm", self.noise_dbm, positive=False, signed=True)
-        for name in ("lora_rate_cap", "d2v_interference"):
-            if not isinstance(getattr(self, name), bool):
-                raise ScenarioError(name, getattr(self, name), "must be true or false")
+        if not isinstance(self.d2v_interference, bool):
+            raise ScenarioError("d2v_interference", self.d2v_interference, "must be true or false")
+        if self.data_rate not in DATA_RATES:
+            choices = ", ".join(DATA_RATES)
+            raise ScenarioError("data_rate", self.data_rate, f"must be one of {choices}")
 
     @classmethod
     def from_params(cls, params: Params, **overrides: Any) -> ResponseTimeModel:
@@ -203,10 +207,12 @@ def d2v_sinr(
 
 
 def d2v_rate_bps(model: ResponseTimeModel, sinr_linear: npt.ArrayLike) -> FloatArray:
-    """R_i = B log2(1 + SINR_i) (Shannon, as (7)); min with the LoRa rate if capped."""
-    rate = shannon_capacity_bps(model.bandwidth_hz, _non_negative("sinr_linear", sinr_linear))
-    if model.lora_rate_cap:
-        rate = np.minimum(rate, model.lora_rate_bps)
+    """R_i of t_d in (13): the LoRa rate R_b of Sec. II.A, never above B log2(1 + SINR_i).
+
+    With ``data_rate = "shannon"`` the Shannon capacity itself (as (7)).
+    """
+    capacity = shannon_capacity_bps(model.bandwidth_hz, _non_negative("sinr_linear", sinr_linear))
+    rate = data_rate_bps(capacity, model.data_rate, model.lora_rate_bps)
     return np.asarray(rate, dtype=float)
 
 

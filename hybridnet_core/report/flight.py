@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from hybridnet_core.flight_report import FleetFigures, MissionCost
+from hybridnet_core.report.strict_json import ee_fields, write_json
 from hybridnet_core.terrain.model import Terrain
 
 
@@ -77,9 +78,21 @@ def report_dict(
             }
             for f in flights
         ],
-        "planned": {"ert_s": planned.ert_s, "ec_j": planned.ec_j, "ee": planned.ee},
-        "flown": {"ert_s": flown.ert_s, "ec_j": flown.ec_j, "ee": flown.ee},
+        "planned": _fleet(planned),
+        "flown": _fleet(flown),
     }
+
+
+def _fleet(figures: FleetFigures) -> dict[str, Any]:
+    return {
+        "ert_s": figures.ert_s,
+        "ec_j": figures.ec_j,
+        **ee_fields(figures.ee, "no mission was flown"),
+    }
+
+
+def _ee_text(ee: float) -> str:
+    return f"{ee:.3f}" if math.isfinite(ee) else ("unbounded" if ee > 0 else "-")
 
 
 def _over(f: UavFlight, e_max_j: float) -> bool:
@@ -108,7 +121,7 @@ def report_text(
     lines.append(
         f"fleet: ERT {planned.ert_s:.1f} s planned / {flown.ert_s:.1f} s flown; "
         f"EC {planned.ec_j / 1e3:.2f} / {flown.ec_j / 1e3:.2f} kJ; "
-        f"EE {planned.ee:.3f} / {flown.ee:.3f}"
+        f"EE {_ee_text(planned.ee)} / {_ee_text(flown.ee)}"
     )
     return "\n".join(lines)
 
@@ -127,7 +140,7 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     doc = report_dict(flights, planned, flown, extra or {}, e_max_j)
     written = [out / "flight_report.json", out / "flight_report.txt"]
-    written[0].write_text(json.dumps(doc, indent=2) + "\n")
+    write_json(written[0], doc, indent=2)
     written[1].write_text(report_text(flights, planned, flown, e_max_j) + "\n")
     written.append(_tracks(flights, terrain, out / "flight_tracks.png"))
     written.append(_altitude(flights, terrain, out / "flight_altitude.png"))

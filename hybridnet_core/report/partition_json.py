@@ -95,6 +95,8 @@ def partition_document(
         "modularity": part.modularity,
         "modularity_history": list(part.modularity_history),
         "converged": part.converged,
+        "stopped": part.stopped,
+        "cycle": part.cycle,
         "comparison": {
             name: {"modularity": r.modularity, "num_clusters": r.num_clusters}
             for name, r in (comparison or {}).items()

@@ -6,11 +6,17 @@ from typing import Any
 
 import numpy as np
 
+from hybridnet_core.baselines import (
+    BaselineResult,
+    common_reference_ee,
+    ee_gain_percent,
+    ours_result,
+)
 from hybridnet_core.clustering.comparison import SchemeResult
-from hybridnet_core.configuration.efficiency import energy_efficiency
 from hybridnet_core.d2v_network import D2VNetwork
 from hybridnet_core.planning.motion import path_time_s
 from hybridnet_core.report.partition_json import partition_document
+from hybridnet_core.report.strict_json import ee_fields, optional_number
 from hybridnet_core.simulation import FlownRoute
 
 SCHEMA = "hybridnet.plan/1"
@@ -25,18 +31,37 @@ def oc_uv_times_s(net: D2VNetwork) -> tuple[np.ndarray, np.ndarray]:
     return oc, uv
 
 
-def scheme_table(net: D2VNetwork, baselines: dict[str, Any]) -> dict[str, dict[str, float]]:
-    """ERT, EC and EE of the proposed plan and each baseline, EE on one common reference."""
-    names = ["proposed", *baselines]
-    ert = np.array([net.breakdown.ert_s] + [b.ert_s for b in baselines.values()])
-    ec = np.array([net.breakdown.ec_j] + [b.ec_j for b in baselines.values()])
-    ee = energy_efficiency(ert, ec, gamma=net.configuration.gamma)
-    table: dict[str, dict[str, float]] = {}
-    for k, name in enumerate(names):
-        row = {"ert_s": float(ert[k]), "ec_j": float(ec[k]), "ee": float(ee[k])}
+def scheme_table(
+    net: D2VNetwork, baselines: dict[str, BaselineResult]
+) -> dict[str, dict[str, Any]]:
+    """Every scheme on the one task (all GDs' data to the EOC), EE on one common reference.
+
+    EE (49) is min-max over our Pareto front and the complete schemes
+    (:func:`~hybridnet_core.baselines.common_reference_ee`); an incomplete scheme has
+    ``ee: null`` with its reason, and our gain is given only over complete schemes.
+    """
+    results = {"proposed": ours_result(net), **baselines}
+    front = [(q.ert_s, q.ec_j) for q in net.configuration.front]
+    ee = common_reference_ee(results, net.configuration.gamma, front)
+    table: dict[str, dict[str, Any]] = {}
+    for name, r in results.items():
+        why = r.incomplete_reason or "no EE"
+        row: dict[str, Any] = {
+            "complete": r.complete,
+            "incomplete_reason": r.incomplete_reason,
+            **optional_number("ert_s", r.ert_s, "serves no GD"),
+            **optional_number("ec_j", r.ec_j, "serves no GD"),
+            **ee_fields(ee[name], why),
+            "served_fraction": r.served_fraction,
+            "delivered_bits": r.delivered_bits,
+            **optional_number("bits_per_j", r.bits_per_joule, "serves no GD"),
+            "num_uavs": r.num_uavs,
+            "within_e_max": r.within_e_max,
+            "notes": r.notes,
+        }
         if name != "proposed":
-            b = baselines[name]
-            row.update(num_uavs=b.num_uavs, served_fraction=b.served_fraction, notes=b.notes)
+            gain, no_gain = ee_gain_percent(ee["proposed"], ee[name])
+            row.update(optional_number("ee_gain_percent", gain, no_gain or ""))
         table[name] = row
     return table
 
@@ -46,7 +71,7 @@ def plan_document(
     flown: tuple[FlownRoute, ...],
     *,
     comparison: dict[str, SchemeResult] | None = None,
-    baselines: dict[str, Any] | None = None,
+    baselines: dict[str, BaselineResult] | None = None,
 ) -> dict[str, Any]:
     """Everything ``hybridnet plan`` reports (docs/output.md), JSON-ready."""
     doc = partition_document(net.d2d, comparison)
@@ -102,9 +127,9 @@ def plan_document(
     ]
     doc["ert_s"] = bd.ert_s
     doc["ec_j"] = bd.ec_j
-    doc["ee"] = chosen.ee
+    doc.update(ee_fields(chosen.ee))
     doc["pareto_front"] = [
-        {"num_uavs": q.num_uavs, "ert_s": q.ert_s, "ec_j": q.ec_j, "ee": q.ee}
+        {"num_uavs": q.num_uavs, "ert_s": q.ert_s, "ec_j": q.ec_j, **ee_fields(q.ee)}
         for q in net.configuration.front
     ]
     doc["algorithm4"] = [

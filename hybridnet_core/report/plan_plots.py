@@ -11,12 +11,10 @@ matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hybridnet_core.configuration.efficiency import energy_efficiency
+from hybridnet_core.configuration.efficiency import GAMMAS, energy_efficiency
 from hybridnet_core.d2v_network import D2VNetwork
 from hybridnet_core.report.plan_json import oc_uv_times_s
 from hybridnet_core.simulation import FlownRoute
-
-GAMMAS = (0.0, 0.25, 0.5, 0.75, 1.0)
 
 
 def plot_plan(
@@ -145,7 +143,11 @@ def _pareto(net: D2VNetwork, path: Path) -> Path:
         s=160,
         facecolors="none",
         edgecolors="r",
-        label=f"max EE = {c.ee:.2f} (x = {c.num_uavs})",
+        label=(
+            f"max EE = {c.ee:.2f} (x = {c.num_uavs})"
+            if np.isfinite(c.ee)
+            else f"the only point (x = {c.num_uavs}): EE unbounded"
+        ),
     )
     ax.set(xlabel="max ERT (42) (s)", ylabel="total EC (43) (kJ)", title="Fig. 8(a): Pareto front")
     ax.legend(fontsize=8)
@@ -170,9 +172,32 @@ def _ee_gamma(net: D2VNetwork, path: Path) -> Path:
 
 
 def _schemes(schemes: dict[str, dict[str, Any]], path: Path) -> Path:
+    """Fig. 8(e): EE of the complete schemes; an incomplete one is a labelled empty slot."""
     names = list(schemes)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.bar(names, [schemes[n]["ee"] for n in names], color=[f"C{k}" for k in range(len(names))])
-    ax.set(ylabel="EE (49), common reference", title="Fig. 8(e): EE by scheme")
-    ax.tick_params(axis="x", labelrotation=20)
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    values = [schemes[n]["ee"] for n in names]
+    finite = [v for v in values if v is not None]
+    top = max(finite) if finite else 1.0
+    for k, (name, v) in enumerate(zip(names, values, strict=True)):
+        row = schemes[name]
+        if v is not None:
+            ax.bar(k, v, color=f"C{k}")
+            gain = row.get("ee_gain_percent")
+            text = f"{v:.2f}" + ("" if gain is None else f"\nours {gain:+.0f} %")
+            ax.text(k, v, text, ha="center", va="bottom", fontsize=8)
+        else:
+            # No bar: an incomplete scheme did another task, an unbounded EE has no height.
+            served = 100.0 * row["served_fraction"]
+            label = (
+                f"incomplete:\n{served:.1f} % served,\nno EE"
+                if not row["complete"]
+                else "EE\nunbounded"
+            )
+            ax.text(k, top * 0.03, label, ha="center", va="bottom", fontsize=8, color="0.3")
+    ax.set_xticks(range(len(names)), names, rotation=20)
+    ax.set_ylim(0, top * 1.25)
+    ax.set(
+        ylabel="EE (49), common min-max reference",
+        title="Fig. 8(e): EE by scheme (complete schemes only)",
+    )
     return _save(fig, path)

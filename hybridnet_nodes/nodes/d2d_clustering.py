@@ -29,7 +29,11 @@ class D2dClusteringNode(StageNode):
         clusters = Clusters(gd_ids=world.devices.ids, labels=partition.labels)
         msg = clusters_to_msg(clusters)
         changed = self.publish_if_changed(self._publisher, msg, msg)
-        warn = "" if partition.converged else "Algorithm 3 stopped on the iteration limit"
+        warn = (
+            ""
+            if partition.converged
+            else f"Algorithm 3 did not converge ({partition.stopped}); kept its best Q"
+        )
         self.report_ok(
             seconds,
             {

@@ -33,6 +33,7 @@ from hybridnet_core.flight_report import (
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.planning.waypoints import ROLE_HOVER
 from hybridnet_core.report.flight import UavFlight, report_text, write_report
+from hybridnet_core.report.strict_json import ee_fields
 from hybridnet_core.uav_models import UavModels
 from hybridnet_nodes.nodes.base import StageNode
 from hybridnet_nodes.nodes.mavlink_bridge import PARAMETERS as BRIDGE_PARAMETERS
@@ -188,16 +189,17 @@ class FlightReportNode(StageNode):
                 )
             )
         cfg = self._config.configuration if self._config is not None else None
-        ref_ert = [p.ert_s for p in cfg.front] if cfg else [1.0]
-        ref_ec = [p.ec_j for p in cfg.front] if cfg else [1.0]
+        ref_ert = [p.ert_s for p in cfg.front] if cfg else []
+        ref_ec = [p.ec_j for p in cfg.front] if cfg else []
         gamma = cfg.gamma if cfg else self.params.ee_gamma
-        figures = {
-            kind: fleet_figures(costs, gamma=gamma, reference_ert_s=ref_ert, reference_ec_j=ref_ec)
-            for kind, costs in (
-                ("planned", [f.planned for f in flights]),
-                ("flown", [f.flown for f in flights if f.flown is not None]),
-            )
-        }
+        planned, flown = fleet_figures(
+            [f.planned for f in flights],
+            [f.flown for f in flights if f.flown is not None],
+            gamma=gamma,
+            reference_ert_s=ref_ert,
+            reference_ec_j=ref_ec,
+        )
+        figures = {"planned": planned, "flown": flown}
         complete = bool(flights) and all(f.state == "complete" for f in flights) and not problem
         extra = {
             "problem": problem,
@@ -207,7 +209,7 @@ class FlightReportNode(StageNode):
                 "num_uavs": cfg.chosen.num_uavs,
                 "ert_s": cfg.chosen.ert_s,
                 "ec_j": cfg.chosen.ec_j,
-                "ee": cfg.chosen.ee,
+                **ee_fields(cfg.chosen.ee),
             },
         }
         e_max = self.params.e_max_j

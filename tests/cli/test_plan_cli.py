@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from hybridnet_core.cli.main import main
+from hybridnet_core.report.strict_json import loads_strict
 
 SMALL = {
     "seed": 5,
@@ -31,7 +32,7 @@ def planned(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path]:
     out, plots = tmp / "plan.json", tmp / "plots"
     args = ["plan", "--scenario", str(f), "--json", str(out), "--plots", str(plots)]
     assert main([*args, "--jobs", "2"]) == 0
-    return json.loads(out.read_text()), plots
+    return loads_strict(out.read_text()), plots  # a strict parser: no NaN / Infinity
 
 
 def test_one_process_gives_the_same_document(planned: tuple[dict, Path], tmp_path: Path) -> None:
@@ -65,8 +66,48 @@ def test_document_extends_the_partition_output(planned: tuple[dict, Path]) -> No
     served = [t for u in doc["uavs"] for t in u["tdccs"]]
     assert sorted(served) == sorted(tdccs - unreachable)  # each TDCC on exactly one UAV
     assert cfg["num_uavs"] == len(doc["uavs"]) and cfg["gamma"] == 0.5
-    assert max(p["ee"] for p in doc["pareto_front"]) == pytest.approx(doc["ee"])
     assert set(doc["benchmarks"]) >= {"proposed"} and len(doc["benchmarks"]) == 5
+
+
+def min_max_ee(front: list[dict], gamma: float) -> list[float | None]:
+    """(49) by hand: N(v) = (v - min) / (max - min) over the front, None where unbounded."""
+    out: list[float | None] = []
+    t = [q["ert_s"] for q in front]
+    e = [q["ec_j"] for q in front]
+    for q in front:
+        n_t = (q["ert_s"] - min(t)) / (max(t) - min(t)) if max(t) > min(t) else 0.0
+        n_e = (q["ec_j"] - min(e)) / (max(e) - min(e)) if max(e) > min(e) else 0.0
+        d = gamma * n_t + (1 - gamma) * n_e
+        out.append(1 / d if d > 0 else None)
+    return out
+
+
+def test_ee_is_min_max_49_on_its_own_front(planned: tuple[dict, Path]) -> None:
+    doc, _ = planned
+    front = doc["pareto_front"]
+    assert len(front) >= 2
+    want = min_max_ee(front, doc["config"]["gamma"])
+    for q, w in zip(front, want, strict=True):
+        assert q["ee"] == pytest.approx(w)
+    assert doc["ee"] == pytest.approx(max(w for w in want if w is not None))
+
+
+def test_benchmarks_are_like_for_like(planned: tuple[dict, Path]) -> None:
+    doc, _ = planned
+    rows = doc["benchmarks"]
+    for name, row in rows.items():
+        assert row["delivered_bits"] == pytest.approx(row["served_fraction"] * 40 * 8192)
+        if row["complete"]:
+            assert row["served_fraction"] == 1.0 and row["within_e_max"]
+            assert row["ee"] is not None or "unbounded" in row["ee_reason"]
+        else:  # an incomplete scheme gets no EE and no gain
+            assert row["ee"] is None and row["ee_reason"].startswith("incomplete")
+            assert row["ee_gain_percent"] is None, name
+    assert rows["proposed"]["complete"]
+    for name, row in rows.items():
+        if name != "proposed" and row["ee"] is not None and rows["proposed"]["ee"] is not None:
+            gain = 100 * (rows["proposed"]["ee"] / row["ee"] - 1)
+            assert row["ee_gain_percent"] == pytest.approx(gain)
 
 
 def test_waypoints_clear_the_ground_and_energy_fits(planned: tuple[dict, Path]) -> None:

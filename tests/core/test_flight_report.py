@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -27,13 +29,27 @@ def test_time_is_the_bang_bang_legs_plus_the_holds_after_take_off() -> None:
     assert planned_mission_cost(ROUTE[:1], np.zeros(1), MODELS) == MissionCost(0.0, 0.0)
 
 
-def test_fleet_figures_are_max_time_total_energy_and_ee_on_the_front() -> None:
-    costs = [MissionCost(500.0, 60e3), MissionCost(800.0, 90e3)]
+def test_fleet_figures_are_max_time_total_energy_and_min_max_ee_on_the_front() -> None:
+    planned = [MissionCost(500.0, 60e3), MissionCost(800.0, 90e3)]
+    flown = [MissionCost(850.0, 95e3), MissionCost(520.0, 61e3)]
     front_ert, front_ec = [700.0, 900.0], [120e3, 200e3]
-    got = fleet_figures(costs, gamma=0.5, reference_ert_s=front_ert, reference_ec_j=front_ec)
-    assert (got.ert_s, got.ec_j) == (800.0, 150e3)
-    want = energy_efficiency(
-        [800.0], [150e3], gamma=0.5, reference_ert_s=front_ert, reference_ec_j=front_ec
+    got_p, got_f = fleet_figures(
+        planned, flown, gamma=0.5, reference_ert_s=front_ert, reference_ec_j=front_ec
     )
-    assert got.ee == pytest.approx(float(want[0]))
-    assert got.ee == pytest.approx(1.0 / (0.5 * 800 / 900 + 0.5 * 150 / 200))
+    assert (got_p.ert_s, got_p.ec_j) == (800.0, 150e3)
+    assert (got_f.ert_s, got_f.ec_j) == (850.0, 156e3)
+    # Min-max over the front and both points: ERT in [700, 900] s, EC in [120, 200] kJ.
+    assert got_p.ee == pytest.approx(1.0 / (0.5 * 100 / 200 + 0.5 * 30 / 80))
+    assert got_f.ee == pytest.approx(1.0 / (0.5 * 150 / 200 + 0.5 * 36 / 80))
+    want = energy_efficiency(
+        [850.0], [156e3], reference_ert_s=[700, 900, 800, 850], reference_ec_j=[120e3, 200e3]
+    )
+    assert got_f.ee == pytest.approx(float(want[0]))
+
+
+def test_fleet_figures_without_a_flight_have_no_ee() -> None:
+    got_p, got_f = fleet_figures(
+        [MissionCost(800.0, 90e3)], [], gamma=0.5, reference_ert_s=[], reference_ec_j=[]
+    )
+    assert math.isinf(got_p.ee)  # the only point: the ideal of its reference, (49) unbounded
+    assert math.isnan(got_f.ee)

@@ -1,7 +1,6 @@
 """`hybridnet reproduce`: a tiny grid end to end, and the aggregation by hand."""
 
 import argparse
-import json
 import math
 import re
 from pathlib import Path
@@ -10,6 +9,7 @@ import pytest
 
 from hybridnet_core.cli.reproduce_cmd import add_parser, run
 from hybridnet_core.errors import ScenarioError
+from hybridnet_core.report.strict_json import loads_strict
 from hybridnet_core.reproduce import (
     FIGURES,
     ROWS,
@@ -21,7 +21,10 @@ from hybridnet_core.reproduce import (
     table_markdown,
 )
 
-NUMBER = re.compile(r"^-?\d+\.\d+(e[+-]\d+)?( ± \d+\.\d+(e[+-]\d+)?)?( \(\d+/\d+ runs\))?$")
+_NUM = r"-?\d+(\.\d+)?(e[+-]\d+)?"
+NUMBER = re.compile(
+    rf"^{_NUM}( ± {_NUM} \[{_NUM}, {_NUM}\])?( \(\d+/\d+ runs\))?$"
+)
 
 
 def _cells(markdown: str, quantity: str) -> list[str]:
@@ -43,15 +46,15 @@ def test_tiny_grid_writes_the_table_the_json_and_the_figures(tmp_path: Path) -> 
         assert len(cells) == 5  # quantity, paper, N = 20, N = 30, why
         assert cells[1] == row.paper and cells[4] == row.why
         for cell in cells[2:4]:
-            # Only D2D serves nobody when no GD reaches the corner EOC: its gain is n/a.
-            if cell == "n/a" and row.metric == "ee_gain_pct_only_d2d":
+            # A gain over a scheme that did not do the whole task does not exist.
+            if cell == "n/a" and row.metric.startswith("ee_gain_pct_"):
                 continue
             assert NUMBER.match(cell), (row.quantity, cell)
     for name in FIGURES:
         png = tmp_path / "img" / name
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
         assert f"](img/{name})" in md
-    doc = json.loads((tmp_path / "reproduction.json").read_text())
+    doc = loads_strict((tmp_path / "reproduction.json").read_text())  # no NaN / Infinity
     assert doc["schema"] == SCHEMA and doc["sizes"] == [20, 30] and len(doc["records"]) == 2
     rec = doc["records"][0]
     assert rec["error"] is None
@@ -84,11 +87,13 @@ def test_aggregate_is_mean_and_sample_std_by_hand() -> None:
     # None / NaN / missing values do not count, but the runs do.
     assert (s["ee"][50].mean, s["ee"][50].count, s["ee"][50].total) == (2.0, 1, 3)
     assert s["ee"][100].count == 0 and math.isnan(s["ee"][100].mean)
-    assert format_summary(s["q"][50], 2) == "0.70 ± 0.20"
+    # 95 % interval: t(0.975, 2) = 4.303, 4.303 * 0.2 / sqrt(3) = 0.497.
+    assert s["q"][50].ci95 == pytest.approx(4.302653 * 0.2 / math.sqrt(3), rel=1e-6)
+    assert format_summary(s["q"][50], 2) == "0.70 ± 0.20 [0.20, 1.20]"
     assert format_summary(s["ee"][50], 1) == "2.0 (1/3 runs)"
     assert format_summary(s["ee"][100], 1) == "n/a"
     table = table_markdown({"modularity": {50: s["q"][50], 100: s["q"][100]}}, [50, 100])
-    assert _cells(table, ROWS[0].quantity)[2:4] == ["0.700 ± 0.200", "1.000"]
+    assert _cells(table, ROWS[0].quantity)[2:4] == ["0.700 ± 0.200 [0.203, 1.197]", "1.000"]
 
 
 def test_cli_parser_and_argument_checks(tmp_path: Path) -> None:
@@ -97,6 +102,8 @@ def test_cli_parser_and_argument_checks(tmp_path: Path) -> None:
     args = parser.parse_args(["reproduce", "--runs", "2", "--jobs", "1", "--out", str(tmp_path)])
     assert (args.runs, args.jobs, args.out) == (2, 1, str(tmp_path))
     assert args.sizes == [50, 100, 150, 200] and args.first_seed == 1
+    assert parser.parse_args(["reproduce"]).out == "out/reproduce"  # docs only when asked
+    assert parser.parse_args(["reproduce"]).runs == 10
     assert args.func is run
     for bad in ({"runs": 0}, {"jobs": 0}, {"sizes": [0]}):
         ns = argparse.Namespace(**{"runs": 1, "jobs": 1, "out": str(tmp_path), **bad})

@@ -9,11 +9,13 @@ from scipy.integrate import quad
 from hybridnet_core.baselines import (
     BASELINES,
     BaselineContext,
+    BaselineResult,
     common_reference_ee,
+    ee_gain_percent,
     evaluate_baselines,
     ours_result,
 )
-from hybridnet_core.baselines.common import fleet_clearance_m
+from hybridnet_core.baselines.common import fleet_clearance_m, grow_fleet
 from hybridnet_core.baselines.hybrid_relay import relay_schedule
 from hybridnet_core.baselines.only_d2d import store_and_forward
 from hybridnet_core.baselines.static_d2v import grid_stations
@@ -111,7 +113,8 @@ def test_the_eoc_receives_one_packet_at_a_time() -> None:
     assert sent.tolist() == [1, 1]
 
 
-def test_only_d2d_on_a_three_gd_chain_is_the_sum_of_the_hop_times() -> None:
+@pytest.mark.parametrize("data_rate", ["shannon", "lora"])
+def test_only_d2d_on_a_three_gd_chain_is_the_sum_of_the_hop_times(data_rate: str) -> None:
     # Flat ground, no shadowing: 300 m hops close, 600 m ones do not (knife-edge loss of the
     # ground at 1.5 m antennas), so the EOC (x = 0) <- 300 <- 600 <- 900 m is a chain.
     ctx = _context(
@@ -121,7 +124,11 @@ def test_only_d2d_on_a_three_gd_chain_is_the_sum_of_the_hop_times() -> None:
             "terrain": {"source": "synthetic", "relief_m": 0},
             "gds": {"positions": [[300, 1500], [600, 1500], [900, 1500]]},
             "eoc": {"x_m": 0, "y_m": 1500},
-            "params": {"shadowing_sigma_db": 0.0},
+            "params": {
+                "shadowing_sigma_db": 0.0,
+                "interference_scope": "neighbours",
+                "data_rate": data_rate,
+            },
         },
         num_uavs=1,
     )
@@ -135,6 +142,9 @@ def test_only_d2d_on_a_three_gd_chain_is_the_sum_of_the_hop_times() -> None:
     bits = 8.0 * p.packet_bytes
     clean = bits / (p.bandwidth_hz * math.log2(1.0 + r / p.noise_w))
     noisy = bits / (p.bandwidth_hz * math.log2(1.0 + r / (p.noise_w + p.interference_activity * r)))
+    if data_rate == "lora":  # SF 5, 1 MHz, CR 1: 156 250 bit/s, far below both capacities
+        clean = noisy = bits / (5 * 1e6 / 2**5 * 1.0)
+        assert clean == pytest.approx(0.0524288, rel=1e-12)
     prop = 300.0 / SPEED_OF_LIGHT_M_S
     # The 900 m GD's first hop is the slowest, so its packet never queues behind another.
     assert res.ert_s == pytest.approx(noisy + 2 * clean + 3 * prop, rel=1e-9)
@@ -142,6 +152,7 @@ def test_only_d2d_on_a_three_gd_chain_is_the_sum_of_the_hop_times() -> None:
     # hops over the same flat ground, so at the same power.
     power = float(ctx.d2d.budget.min_power_w[0])
     assert res.ec_j == pytest.approx(power * (3 * clean + 2 * clean + noisy), rel=1e-9)
+    assert res.delivered_bits == 3 * bits and res.complete
     assert res.served_fraction == 1.0
     assert res.num_uavs == 0
     assert res.details["max_hops"] == 3.0
@@ -214,7 +225,10 @@ def test_static_d2v_one_uav_one_gd_is_flight_plus_upload() -> None:
     fspl = 20.0 * math.log10(4.0 * math.pi * dist / p.wavelength_m)
     loss = fspl + p_los * p.eta_los_db + (1.0 - p_los) * p.eta_nlos_db
     gain = 10.0 ** (-loss / 10.0)
-    t_d = 8.0 * p.packet_bytes / (p.bandwidth_hz * math.log2(1.0 + p.p_max_w * gain / p.noise_w))
+    shannon = p.bandwidth_hz * math.log2(1.0 + p.p_max_w * gain / p.noise_w)
+    lora = p.spreading_factor * p.bandwidth_hz / 2**p.spreading_factor * p.coding_rate
+    assert lora < shannon  # the default LoRa rate applies
+    t_d = 8.0 * p.packet_bytes / lora
     t_i = (
         t_d
         + dist / SPEED_OF_LIGHT_M_S
@@ -240,13 +254,50 @@ def test_relay_schedule_hand_case() -> None:
 
 
 # --- EE with one common reference -------------------------------------------------------------
-def test_common_reference_ee_by_hand_and_nan_schemes_left_out() -> None:
-    ee = common_reference_ee(
-        {"a": (100.0, 10.0), "b": (50.0, 20.0), "c": (float("nan"), float("nan"))}, 0.5
-    )
-    assert ee["a"] == pytest.approx(1.0 / (0.5 * 1.0 + 0.5 * 0.5))
-    assert ee["b"] == pytest.approx(1.0 / (0.5 * 0.5 + 0.5 * 1.0))
-    assert math.isnan(ee["c"])
+def _result(name: str, ert: float, ec: float, served: float = 1.0) -> BaselineResult:
+    return BaselineResult(name, ert, ec, 1, served, 8192.0 * served, True, "")
+
+
+def test_common_reference_ee_by_hand_incomplete_schemes_left_out() -> None:
+    results = {
+        "a": _result("a", 100.0, 10.0),
+        "b": _result("b", 50.0, 20.0),
+        "c": _result("c", 1.0, 1.0, served=0.5),  # cheap because it did half the task
+        "d": _result("d", math.nan, math.nan, served=0.0),
+    }
+    front = [(40.0, 30.0), (120.0, 5.0)]
+    ee = common_reference_ee(results, 0.5, front)
+    # Min-max over a, b and the front: ERT in [40, 120] s, EC in [5, 30] J.
+    assert ee["a"] == pytest.approx(1.0 / (0.5 * 60 / 80 + 0.5 * 5 / 25))
+    assert ee["b"] == pytest.approx(1.0 / (0.5 * 10 / 80 + 0.5 * 15 / 25))
+    assert math.isnan(ee["c"]) and math.isnan(ee["d"])
+    assert not results["c"].complete and "50.0 %" in str(results["c"].incomplete_reason)
+    gain, why = ee_gain_percent(ee["a"], ee["b"])
+    assert gain == pytest.approx(100.0 * (ee["a"] / ee["b"] - 1.0)) and why is None
+    assert math.isnan(ee_gain_percent(ee["a"], ee["c"])[0])
+    # Without the front two schemes normalise onto {0, 1}: a is (1, 0), b is (0, 1).
+    two = common_reference_ee({k: results[k] for k in ("a", "b")}, 0.5)
+    assert two == pytest.approx({"a": 2.0, "b": 2.0})
+    # A scheme best in both objectives is the ideal: unbounded, and no gain against it.
+    ideal = common_reference_ee({"a": results["a"], "e": _result("e", 10.0, 1.0)}, 0.5, front)
+    assert math.isinf(ideal["e"])
+    assert "unbounded" in str(ee_gain_percent(ideal["a"], ideal["e"])[1])
+
+
+def test_fallback_adds_stations_until_complete() -> None:
+    served = {2: 0.5, 3: 0.9, 4: 1.0, 5: 1.0}
+    calls: list[int] = []
+
+    def attempt(m: int) -> BaselineResult:
+        calls.append(m)
+        return _result("s", 10.0 * m, 5.0 * m, served=served[m])
+
+    got = grow_fleet(2, 5, attempt)
+    assert calls == [2, 3, 4] and got.complete and got.ert_s == 40.0
+    assert "fallback after 2 UAVs: 50.0 % served; 3 UAVs: 90.0 % served" in got.notes
+    # Never complete: the best coverage is reported, incomplete.
+    worst = grow_fleet(2, 3, lambda m: _result("s", 1.0, 1.0, served=served[m]))
+    assert worst.served_fraction == 0.9 and not worst.complete
 
 
 # --- whole scenarios --------------------------------------------------------------------------
@@ -287,21 +338,22 @@ def test_every_scheme_is_positive_finite_and_deterministic() -> None:
     assert min(first[k].num_uavs for k in ("static_d2v", "dynamic_d2v", "hybrid_relay")) >= 1
 
 
-def test_default_scenario_ee_uses_one_common_reference() -> None:
+def test_default_scenario_ee_uses_one_common_min_max_reference() -> None:
     net = establish_d2v_network(establish_d2d_network(build_world(load_scenario())))
     results = {"ours": ours_result(net), **evaluate_baselines(net)}
     gamma = net.models.params.ee_gamma
-    ee = common_reference_ee({k: (r.ert_s, r.ec_j) for k, r in results.items()}, gamma)
-    finite = [k for k, r in results.items() if math.isfinite(r.ert_s)]
-    assert "ours" in finite and len(finite) >= 3
-    top_t = max(results[k].ert_s for k in finite)
-    top_e = max(results[k].ec_j for k in finite)
-    for k in finite:
-        r = results[k]
-        expected = 1.0 / (gamma * r.ert_s / top_t + (1.0 - gamma) * r.ec_j / top_e)
-        assert ee[k] == pytest.approx(expected, rel=1e-12), k
-        assert 0.0 <= r.served_fraction <= 1.0
-    # Not the front's own normalisation: ours alone would be 1 by construction.
-    alone = common_reference_ee({"ours": (results["ours"].ert_s, results["ours"].ec_j)}, gamma)
-    assert alone["ours"] == pytest.approx(1.0)
+    front = [(q.ert_s, q.ec_j) for q in net.configuration.front]
+    ee = common_reference_ee(results, gamma, front)
+    complete = [k for k, r in results.items() if r.complete]
+    assert "ours" in complete and "dynamic_d2v" in complete
+    ref_t = [results[k].ert_s for k in complete] + [q[0] for q in front]
+    ref_e = [results[k].ec_j for k in complete] + [q[1] for q in front]
+    for k, r in results.items():
+        if k not in complete:
+            assert math.isnan(ee[k]) and r.incomplete_reason, k
+            continue
+        n_t = (r.ert_s - min(ref_t)) / (max(ref_t) - min(ref_t))
+        n_e = (r.ec_j - min(ref_e)) / (max(ref_e) - min(ref_e))
+        assert ee[k] == pytest.approx(1.0 / (gamma * n_t + (1.0 - gamma) * n_e), rel=1e-12), k
+        assert r.served_fraction == 1.0 and r.delivered_bits == 8192.0 * 200
     print({k: round(v, 3) for k, v in ee.items()})  # reported with -s; no winner asserted

@@ -9,7 +9,10 @@ from hybridnet_core.clustering.modularity import modularity
 from hybridnet_core.clustering.partition import cluster_graph, partition_network
 from hybridnet_core.clustering.power import update_power_matrix
 from hybridnet_core.clustering.tiling import initial_clusters, spatial_tiles
+from hybridnet_core.d2d_network import establish_d2d_network
 from hybridnet_core.params import Params
+from hybridnet_core.scenario import load_scenario
+from hybridnet_core.world import build_world
 
 
 def budget_of(n: int, seed: int, params: Params):
@@ -20,30 +23,49 @@ def budget_of(n: int, seed: int, params: Params):
     return candidate_links(xyz, None, params, rng), xy
 
 
-def test_history_and_convergence() -> None:
-    p = Params()
+def test_history_and_convergence_neighbours_scope() -> None:
+    p = Params(interference_scope="neighbours")
     budget, xy = budget_of(200, 1, p)
     part = partition_network(budget, xy, p)
     assert part.modularity == part.modularity_history[-1]
     assert part.modularity == pytest.approx(modularity(part.graph.adjacency(), part.labels))
-    # the default interference scope does not depend on the clusters: Q repeats at once
-    assert part.converged and len(part.modularity_history) == 2
+    # this interference scope does not depend on the clusters: Q repeats at once
+    assert part.converged and len(part.modularity_history) == 2 and part.stopped == "tolerance"
     assert np.bincount(part.labels).max() <= p.c_max
 
 
-def test_cluster_scope_iterates_and_stops_at_the_limit_or_tolerance() -> None:
-    p = Params(interference_scope="cluster", interference_activity=1.0, partition_max_iterations=4)
+def test_cluster_scope_iterates_and_stops_at_the_limit_tolerance_or_a_cycle() -> None:
+    p = Params(interference_activity=1.0, partition_max_iterations=4)
+    assert p.interference_scope == "cluster"  # the default: power control follows C_i
     budget, xy = budget_of(150, 2, p)
     part = partition_network(budget, xy, p)
     h = part.modularity_history
     assert 1 <= len(h) <= 4
+    assert part.modularity == pytest.approx(modularity(part.graph.adjacency(), part.labels))
     if part.converged:
         assert abs(h[-1] - (h[-2] if len(h) > 1 else 0.0)) <= p.partition_tolerance
-    else:
-        assert len(h) == 4
+    else:  # the best iterate is kept
+        assert part.modularity == max(h) and (len(h) == 4 or part.cycle >= 1)
     calls: list[tuple[int, float]] = []
     partition_network(budget, xy, p, progress=lambda i, q: calls.append((i, q)))
     assert [c[1] for c in calls] == list(h)
+
+
+def test_a_cycle_stops_algorithm_3_and_keeps_the_best_partition() -> None:
+    # The default scenario alternates between two partitions under the cluster scope
+    # (measured: Q 0.679, 0.732, 0.736, 0.7359, 0.7363, then C_5 = C_3).
+    world = build_world(load_scenario())
+    d2d = establish_d2d_network(world)
+    part = d2d.partition
+    h = part.modularity_history
+    assert not part.converged and part.stopped == "cycle" and part.cycle == 2
+    assert len(h) == 5 < world.scenario.params.partition_max_iterations
+    assert part.modularity == max(h) > h[0] + 0.05  # power control and partition fed each other
+    assert part.modularity == pytest.approx(modularity(part.graph.adjacency(), part.labels))
+    # Q_1 is the neighbours-scope partition: C_0 is one cluster, so every neighbour interferes.
+    p = world.scenario.params.replace(interference_scope="neighbours")
+    other = partition_network(d2d.budget, world.devices.xyz_m[:, :2], p)
+    assert other.modularity == pytest.approx(h[0])
 
 
 @pytest.mark.parametrize("n", [50, 100, 150, 200])

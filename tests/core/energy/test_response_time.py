@@ -22,7 +22,8 @@ from hybridnet_core.energy.response_time import (
 )
 from hybridnet_core.params import SPEED_OF_LIGHT_M_S, Params
 
-MODEL = ResponseTimeModel.from_params(Params())
+# The Shannon-rate model: these tests pin (13)'s terms where the rate follows the SINR.
+MODEL = ResponseTimeModel.from_params(Params(data_rate="shannon"))
 
 
 # --- the four terms of (13) ---------------------------------------------------------------
@@ -79,12 +80,17 @@ def test_tdcc_timing_is_vectorised_and_the_rate_falls_with_distance() -> None:
     assert timing.response_s.shape == (4,)
 
 
-def test_lora_rate_cap() -> None:
-    capped = ResponseTimeModel.from_params(Params(), lora_rate_cap=True)
-    assert capped.lora_rate_bps == pytest.approx(156_250.0)
-    np.testing.assert_allclose(d2v_rate_bps(capped, [0.01, 1e6]), [1e6 * math.log2(1.01), 156_250])
-    timing = tdcc_timing(capped, [[0.0, 0.0, 0.0]], [[0.0, 0.0, 100.0]], [0.01], [30])
-    assert timing.transmission_s[0] == pytest.approx(30 * 8192 / 156_250.0)
+def test_lora_rate_is_the_default_and_never_above_the_capacity() -> None:
+    lora = ResponseTimeModel.from_params(Params())
+    assert lora.data_rate == "lora"
+    assert lora.lora_rate_bps == pytest.approx(156_250.0)  # SF 5 * 1 MHz / 2^5 * CR 1
+    np.testing.assert_allclose(d2v_rate_bps(lora, [0.01, 1e6]), [1e6 * math.log2(1.01), 156_250])
+    # A 30-GD cache over any usable link: 30 packets at R_b, whatever the power and height.
+    for power, height in ((0.01, 100.0), (0.001, 300.0)):
+        timing = tdcc_timing(lora, [[0.0, 0.0, 0.0]], [[0.0, 0.0, height]], [power], [30])
+        assert timing.transmission_s[0] == pytest.approx(30 * 8192 / 156_250.0)
+    shannon = tdcc_timing(MODEL, [[0.0, 0.0, 0.0]], [[0.0, 0.0, 100.0]], [0.01], [30])
+    assert shannon.transmission_s[0] < 30 * 8192 / 156_250.0 / 100  # milliseconds, not 1.6 s
 
 
 def test_sinr_without_and_with_same_channel_interference() -> None:
@@ -163,5 +169,5 @@ def test_bad_inputs_raise_naming_the_argument() -> None:
         ResponseTimeModel(cpu_cycles_per_bit=-1.0)
     with pytest.raises(ValueError, match="packet_bytes"):
         ResponseTimeModel(packet_bytes=0)
-    with pytest.raises(ValueError, match="lora_rate_cap"):
-        ResponseTimeModel(lora_rate_cap=1)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"data_rate.*'fast'"):
+        ResponseTimeModel(data_rate="fast")
