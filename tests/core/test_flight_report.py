@@ -11,6 +11,8 @@ from hybridnet_core.configuration.efficiency import energy_efficiency
 from hybridnet_core.flight_report import MissionCost, fleet_figures, planned_mission_cost
 from hybridnet_core.params import Params
 from hybridnet_core.planning.motion import segment_times_s
+from hybridnet_core.report.flight import report_dict
+from hybridnet_core.report.strict_json import dumps, loads_strict
 from hybridnet_core.uav_models import UavModels
 
 MODELS = UavModels.from_params(Params())
@@ -53,3 +55,14 @@ def test_fleet_figures_without_a_flight_have_no_ee() -> None:
     )
     assert math.isinf(got_p.ee)  # the only point: the ideal of its reference, (49) unbounded
     assert math.isnan(got_f.ee)
+
+
+def test_report_without_a_flight_is_strict_json() -> None:
+    planned, flown = fleet_figures(
+        [MissionCost(800.0, 90e3)], [], gamma=0.5, reference_ert_s=[700.0, 900.0],
+        reference_ec_j=[80e3, 120e3],
+    )  # fmt: skip
+    doc = report_dict([], planned, flown, {}, 400e3)
+    back = loads_strict(dumps(doc))
+    assert back["flown"]["ee"] is None and back["flown"]["ee_reason"] == "no mission was flown"
+    assert back["planned"]["ee"] == pytest.approx(1.0 / (0.5 * 0.5 + 0.5 * 0.25))
