@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -18,6 +19,7 @@ from hybridnet_core.configuration.moead import (
 )
 from hybridnet_core.d2d_network import D2DNetwork
 from hybridnet_core.errors import ScenarioError
+from hybridnet_core.params import Params
 from hybridnet_core.planning.clearance import draw_clearance_m
 from hybridnet_core.planning.waypoints import plan_waypoints
 from hybridnet_core.randomness import stage_rng, stage_seed
@@ -201,6 +203,64 @@ class _MergedPending:
         self._pending.cancel()
 
 
+class TripFailure(str):
+    """Why no UAV can serve a TDCC (the text ``net.unreachable`` reports), with its cause.
+
+    ``kind`` is ``"e_max"`` (the dedicated round trip needs more than E_max; ``energy_j``
+    is what it needs, a lower bound when ``floor``) or ``"ceiling"`` (terrain above the
+    UAV ceiling; ``energy_j`` is nan). A str, so reports and messages use it as before.
+    """
+
+    kind: str
+    energy_j: float
+    floor: bool
+
+    def __new__(
+        cls, text: str, kind: str, energy_j: float = math.nan, floor: bool = False
+    ) -> TripFailure:
+        obj = super().__new__(cls, text)
+        obj.kind, obj.energy_j, obj.floor = kind, energy_j, floor
+        return obj
+
+    def __reduce__(self) -> tuple[type, tuple[str, str, float, bool]]:
+        # Rebuilt with its cause when it crosses a process boundary (a pipeline worker).
+        return (type(self), (str(self), self.kind, self.energy_j, self.floor))
+
+
+def none_reachable_error(failures: Iterable[str], params: Params) -> ScenarioError:
+    """The error when no TDCC is reachable, naming the parameter that causes it.
+
+    All over E_max: ``params.e_max_j`` with the cheapest trip's energy; all (or most)
+    above the ceiling: ``params.uav_ceiling_m``. The count is the number of TDCCs.
+    """
+    fails = list(failures)
+    n = len(fails)
+    energy = [f for f in fails if isinstance(f, TripFailure) and f.kind == "e_max"]
+    ceiling = n - len(energy)
+    if energy and len(energy) >= ceiling:
+        cheapest = min(energy, key=lambda f: f.energy_j)
+        need = f"{'at least ' if cheapest.floor else ''}{cheapest.energy_j:.0f} J"
+        also = (
+            f"; {ceiling} more have terrain above uav_ceiling_m {params.uav_ceiling_m:g} m"
+            if ceiling
+            else ""
+        )
+        return ScenarioError(
+            "params.e_max_j",
+            params.e_max_j,
+            f"none of the {n} TDCCs can be reached by any UAV within E_max (every dedicated "
+            f"round trip needs more than {params.e_max_j:g} J; the cheapest needs {need}"
+            f"{also})",
+        )
+    also = f"; {len(energy)} more need more than E_max" if energy else ""
+    return ScenarioError(
+        "params.uav_ceiling_m",
+        params.uav_ceiling_m,
+        f"none of the {n} TDCCs can be reached by any UAV below the ceiling (the terrain on "
+        f"the way to {ceiling} of them rises above {params.uav_ceiling_m:g} m{also})",
+    )
+
+
 @dataclass(frozen=True)
 class _TripContext:
     eoc_xyz: np.ndarray
@@ -223,9 +283,12 @@ def _trip_failures(ctx: _TripContext, tdcc_xyz: np.ndarray) -> dict[int, str]:
     )
     for k, xyz in enumerate(tdcc_xyz):
         if floor is not None and floor[k] > p.e_max_j:
-            bad[k] = (
+            bad[k] = TripFailure(
                 f"a dedicated round trip needs at least {floor[k] / 1e3:.1f} kJ > E_max "
-                f"{p.e_max_j / 1e3:.1f} kJ"
+                f"{p.e_max_j / 1e3:.1f} kJ",
+                "e_max",
+                float(floor[k]),
+                floor=True,
             )
             continue
         try:
@@ -233,13 +296,17 @@ def _trip_failures(ctx: _TripContext, tdcc_xyz: np.ndarray) -> dict[int, str]:
                 ctx.eoc_xyz, xyz[None, :], ctx.terrain, ctx.d0, wp_model, p.uav_ceiling_m
             )
         except ValueError as exc:
-            bad[k] = f"no path below the UAV ceiling ({p.uav_ceiling_m:g} m): {exc}"
+            bad[k] = TripFailure(
+                f"no path below the UAV ceiling ({p.uav_ceiling_m:g} m): {exc}", "ceiling"
+            )
             continue
         _, energy = route_motion(route, ctx.models)
         if energy > p.e_max_j:
-            bad[k] = (
+            bad[k] = TripFailure(
                 f"a dedicated round trip needs {energy / 1e3:.1f} kJ > E_max "
-                f"{p.e_max_j / 1e3:.1f} kJ"
+                f"{p.e_max_j / 1e3:.1f} kJ",
+                "e_max",
+                float(energy),
             )
     return bad
 
@@ -290,7 +357,7 @@ def establish_d2v_network(
     keep = np.array([k not in bad for k in range(all_tdccs.size)], dtype=bool)
     tdcc_gd = all_tdccs[keep]
     if tdcc_gd.size == 0:
-        raise ScenarioError("gds", len(unreachable), "no TDCC can be reached by any UAV")
+        raise none_reachable_error(unreachable.values(), p)
     tdcc_xyz = devices.xyz_m[tdcc_gd]
     cluster_size = np.bincount(d2d.partition.labels)[d2d.partition.labels[tdcc_gd]]
     say(f"{tdcc_gd.size} TDCCs to serve ({len(unreachable)} unreachable)")

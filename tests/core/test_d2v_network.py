@@ -93,9 +93,40 @@ def test_small_energy_cap_reports_unreachable_tdccs_and_plans_the_rest() -> None
 
 def test_terrain_above_the_ceiling_is_named() -> None:
     doc = {**SMALL, "params": {**SMALL["params"], "uav_ceiling_m": 150.0}}
-    with pytest.raises(ScenarioError) as err:
+    with pytest.raises(ScenarioError, match=r"^params\.uav_ceiling_m: ") as err:
         plan(doc)  # the terrain rises to 220 m: no TDCC can be reached below 150 m
-    assert "no TDCC can be reached" in str(err.value)
+    assert err.value.value == 150.0
+    assert "TDCCs can be reached by any UAV below the ceiling" in err.value.message
+
+
+def test_an_energy_cap_no_trip_fits_names_e_max_and_the_cheapest_trip() -> None:
+    """Every TDCC over E_max: the error names params.e_max_j, the TDCC count, the cheapest."""
+    world = build_world(
+        parse_scenario(
+            {**SMALL, "params": {**SMALL["params"], "e_max_j": 10}}, base_dir=None, source="t"
+        )
+    )
+    d2d = establish_d2d_network(world)
+    with pytest.raises(ScenarioError, match=r"^params\.e_max_j: ") as err:
+        establish_d2v_network(d2d)
+    n = d2d.election.tdccs.size
+    msg = err.value.message
+    assert err.value.value == 10.0
+    assert f"none of the {n} TDCCs can be reached by any UAV within E_max" in msg
+    assert "every dedicated round trip needs more than 10 J" in msg
+    cheapest = float(msg.split("the cheapest needs ")[1].split(" J")[0])
+    assert cheapest > 10.0
+
+
+def test_trip_failures_keep_their_cause_across_processes() -> None:
+    import pickle
+
+    from hybridnet_core.d2v_network import TripFailure
+
+    why = TripFailure("a dedicated round trip needs 13.1 kJ > E_max 0.0 kJ", "e_max", 13128.0)
+    back = pickle.loads(pickle.dumps(why))
+    assert back == why and isinstance(back, TripFailure)
+    assert (back.kind, back.energy_j, back.floor) == ("e_max", 13128.0, False)
 
 
 def test_gamma_out_of_range_is_rejected() -> None:
