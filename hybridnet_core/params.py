@@ -147,6 +147,12 @@ class Params:
     controller_gains: str = _p(
         "tuned", "PD gains of the flight simulation: tuned or table_ii", "docs/model.md"
     )
+    max_tracking_error_m: float = _p(
+        10.0,
+        "envelope of the flight simulation: a flown sample farther than this from its "
+        "reference (the tuned gains stay within ~1 m) is an error naming controller_gains",
+        "open; docs/model.md",
+    )
     # --- UAV, Table II (used by the D2V stages) ---------------------------------
     mass_kg: float = _p(4.0, "UAV mass m")
     gravity_m_s2: float = _p(9.8, "gravity acceleration g")
@@ -236,6 +242,7 @@ _POSITIVE = {
     "moead_generations",
     "algorithm4_iterations",
     "flight_dt_s",
+    "max_tracking_error_m",
 }
 _NON_NEGATIVE = {
     "shadowing_sigma_db",

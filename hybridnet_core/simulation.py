@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from hybridnet_core.d2v_network import D2VNetwork
-from hybridnet_core.planning.flight import Trajectory, simulate_flight
+from hybridnet_core.errors import ScenarioError
+from hybridnet_core.params import Params
+from hybridnet_core.planning.flight import FlightDiverged, Trajectory, simulate_flight
 from hybridnet_core.uav_models import UavModels
+
+#: The field an envelope error names: the gains are what keeps the flight on its reference.
+ENVELOPE_FIELD = "params.controller_gains"
 
 
 @dataclass(frozen=True)
@@ -72,11 +78,52 @@ def flown_energy_profile_j(trajectory: Trajectory, models: UavModels) -> np.ndar
     return np.concatenate([[0.0], np.cumsum(steps)])
 
 
+def _gains_text(p: Params) -> str:
+    if p.controller_gains == "table_ii":
+        return f"the Table II PD gains (k_p {p.kp:g}, k_d {p.kd:g})"
+    return f"the {p.controller_gains} PD gains"
+
+
+def diverged_error(p: Params, what: str, exc: FlightDiverged) -> ScenarioError:
+    """The :class:`ScenarioError` for a flight (``what``: "UAV 3") that left its envelope."""
+    e_m = exc.tracking_error_m
+    error = f"{e_m:.2f} m" if math.isfinite(e_m) else "not finite"
+    return ScenarioError(
+        ENVELOPE_FIELD,
+        p.controller_gains,
+        f"the simulated flight of {what} leaves its envelope at t = {exc.t_s:.2f} s: "
+        f"tracking error {error} > max_tracking_error_m {exc.bound_m:g} m; "
+        f"{_gains_text(p)} do not keep the quadrotor (37)-(41) on its reference "
+        "(docs/model.md, Envelope)",
+    )
+
+
+def clearance_error(
+    p: Params, uav: int, traj: Trajectory, clearance_m: np.ndarray
+) -> ScenarioError:
+    """The :class:`ScenarioError` for UAV ``uav``'s flight that goes below the terrain."""
+    k = int(np.argmin(clearance_m))
+    return ScenarioError(
+        ENVELOPE_FIELD,
+        p.controller_gains,
+        f"the simulated flight of UAV {uav} goes below the terrain: min clearance "
+        f"{clearance_m[k]:.2f} m at t = {traj.t_s[k]:.2f} s (max tracking error "
+        f"{traj.max_tracking_error_m:.3g} m) with {_gains_text(p)} (docs/model.md, Envelope)",
+    )
+
+
 def fly_plan(net: D2VNetwork) -> tuple[FlownRoute, ...]:
     """Simulate every UAV of ``net`` at ``flight_dt_s`` (RK4), tracking its bang-bang reference.
 
     The flown energy integrates the rotorcraft power (14)-(16) over the moving samples and
     charges P_hover for the samples spent holding, as E_j does (docs/model.md).
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``params.controller_gains`` when a flight leaves its envelope (docs/model.md,
+        Envelope): a sample farther than ``max_tracking_error_m`` from its reference (the
+        simulation stops there) or below the terrain.
     """
     models = net.models
     p = models.params
@@ -85,13 +132,19 @@ def fly_plan(net: D2VNetwork) -> tuple[FlownRoute, ...]:
     for j, (route, hold) in enumerate(zip(net.plan.routes, net.hold_s, strict=True)):
         if route.hover_xyz.shape[0] == 0:
             continue
-        traj = simulate_flight(
-            route.waypoints, hold, models.limits, models.gains, p.flight_dt_s, quad=models.quad
-        )
+        try:
+            traj = simulate_flight(
+                route.waypoints, hold, models.limits, models.gains, p.flight_dt_s,
+                quad=models.quad, max_tracking_error_m=p.max_tracking_error_m,
+            )  # fmt: skip
+        except FlightDiverged as exc:
+            raise diverged_error(p, f"UAV {j}", exc) from None
         pos = traj.position_m
-        ground = terrain.height_at(pos[:, 0], pos[:, 1])
         # The route starts and ends d_0 above the pad, so every sample must clear terrain.
-        clearance = float(np.min(pos[:, 2] - ground))
+        above = pos[:, 2] - terrain.height_at(pos[:, 0], pos[:, 1])
+        clearance = float(np.min(above))
+        if not clearance >= 0.0:
+            raise clearance_error(p, j, traj, above)
         energy = flown_energy_j(traj, models)
         out.append(
             FlownRoute(

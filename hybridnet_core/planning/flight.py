@@ -18,6 +18,9 @@ Reading used here (docs/model.md, (37)-(41)):
 * Attitude loop (40): tau = k_p (Theta_e - Theta) - k_d omega, i.e. the expected rate of
   (40) is taken as zero, and yaw is held at psi_e = 0.
 * Fixed-step RK4 with the commands held over each step (zero-order hold), dt = 0.01 s.
+* Envelope (docs/model.md, "Envelope"): given ``max_tracking_error_m``, the integration stops
+  at the first sample that is not finite or farther than that from the reference and
+  raises :class:`FlightDiverged`, instead of integrating a diverged loop to the end.
 """
 
 from __future__ import annotations
@@ -34,6 +37,34 @@ from hybridnet_core.params import Params
 from hybridnet_core.planning.motion import MotionLimits, PathProfile, path_profiles
 
 DEFAULT_DT_S = 0.01
+
+
+class FlightDiverged(ArithmeticError):
+    """The closed loop left its envelope: a sample was non-finite or too far off the reference.
+
+    Attributes
+    ----------
+    t_s
+        Time of the first sample outside the envelope since the first sample of the
+        reference, s (the simulation stopped there).
+    tracking_error_m
+        Distance from the reference at that sample, m (``nan`` for a non-finite state).
+    bound_m
+        The ``max_tracking_error_m`` it exceeded, m.
+    """
+
+    def __init__(self, t_s: float, tracking_error_m: float, bound_m: float) -> None:
+        self.t_s = t_s
+        self.tracking_error_m = tracking_error_m
+        self.bound_m = bound_m
+        super().__init__(
+            f"the flight left its envelope at t = {t_s:.2f} s: tracking error "
+            f"{tracking_error_m:.3g} m > {bound_m:g} m"
+        )
+
+    def __reduce__(self) -> tuple[type, tuple[float, float, float]]:
+        # Rebuilt from its fields when it crosses a process boundary (a pipeline worker).
+        return (type(self), (self.t_s, self.tracking_error_m, self.bound_m))
 
 
 @dataclass(frozen=True)
@@ -414,6 +445,7 @@ def simulate_reference(
     initial_state: ArrayLike | None = None,
     external_force_n: ArrayLike = (0.0, 0.0, 0.0),
     feedforward_force_n: ArrayLike | None = None,
+    max_tracking_error_m: float = math.inf,
 ) -> Trajectory:
     """Fly the closed loop (37)-(41) along a sampled reference with fixed-step RK4.
 
@@ -433,7 +465,17 @@ def simulate_reference(
         The true external force F of (37), N.
     feedforward_force_n
         The force the controller compensates, (39)'s m and f_z (default: the true F).
+    max_tracking_error_m
+        The envelope: the largest distance from the reference a sample may have, m
+        (default: no bound; a non-finite state is outside any bound).
+
+    Raises
+    ------
+    FlightDiverged
+        At the first sample outside the envelope (the integration stops there).
     """
+    if not max_tracking_error_m > 0:
+        raise ValueError(f"max_tracking_error_m must be > 0, got {max_tracking_error_m}")
     q = quad or QuadrotorParams()
     k = gains or ControllerGains.tuned(q)
     t = np.asarray(t_s, dtype=float)
@@ -459,6 +501,7 @@ def simulate_reference(
         q,
         _Controller(q, k, (fe_ff[0], fe_ff[1], fe_ff[2]), 0.0),
         (fe_true[0] / q.mass_kg, fe_true[1] / q.mass_kg, fe_true[2] / q.mass_kg),
+        max_tracking_error_m,
     )
     return Trajectory(
         t_s=t,
@@ -543,8 +586,12 @@ def _rk4_loop(
     q: QuadrotorParams,
     ctrl: _Controller,
     fe: tuple[float, float, float],
+    bound_m: float = math.inf,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     n = len(refs)
+    # Squared, so the per-step test is three products. A NaN compares false and fails it;
+    # a non-finite velocity or angle reaches the position within one step.
+    bound2 = bound_m * bound_m
     states = np.empty((n, 12))
     motors = np.empty((n, 4))
     thrust = np.empty(n)
@@ -553,8 +600,14 @@ def _rk4_loop(
     m, g = q.mass_kg, q.gravity_m_s2
     ixx, iyy, izz = q.ixx_kg_m2, q.iyy_kg_m2, q.izz_kg_m2
     for i in range(n):
+        ref = refs[i]
+        ex, ey, ez = x[0] - ref[0], x[1] - ref[1], x[2] - ref[2]
+        err2 = ex * ex + ey * ey + ez * ez
+        if not err2 <= bound2:
+            err = math.sqrt(err2) if math.isfinite(err2) else math.nan
+            raise FlightDiverged(i * dt, err, bound_m)
         states[i] = x
-        w1, w2, w3, w4 = alloc(*ctrl(x, refs[i]))
+        w1, w2, w3, w4 = alloc(*ctrl(x, ref))
         motors[i] = (w1, w2, w3, w4)
         # (38): the wrench the motors really produce after saturation.
         f = ct * (w1 + w2 + w3 + w4)
@@ -578,6 +631,7 @@ def simulate_flight(
     *,
     quad: QuadrotorParams | None = None,
     external_force_n: ArrayLike | None = None,
+    max_tracking_error_m: float = math.inf,
 ) -> Trajectory:
     """Fly a waypoint path: hold, bang-bang segment (motion.py), hold, ...; (34)-(41).
 
@@ -598,6 +652,13 @@ def simulate_flight(
         Airframe (default: Table II with the mass, g and f_max of ``limits``).
     external_force_n
         The true external force (default: ``limits.external_force_n``).
+    max_tracking_error_m
+        The envelope of :func:`simulate_reference` (default: no bound).
+
+    Raises
+    ------
+    FlightDiverged
+        When a sample leaves the envelope (the integration stops there).
     """
     if not dt > 0:
         raise ValueError(f"dt must be > 0, got {dt}")
@@ -620,6 +681,7 @@ def simulate_flight(
         gains=k,
         external_force_n=true_force,
         feedforward_force_n=limits.external_force_n,
+        max_tracking_error_m=max_tracking_error_m,
     )
     departure = np.concatenate([profile.departure_time_s, [profile.total_time_s]])
     return replace(

@@ -110,3 +110,27 @@ def test_eoc_outside_the_area_exits_2(tmp_path: Path, capsys: pytest.CaptureFixt
     f = write(tmp_path, {**SMALL, "eoc": {"x_m": 5000, "y_m": 0}})
     assert main(["plan", "--scenario", str(f)]) == 2
     assert "eoc.x_m" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_diverging_flight_exits_2_naming_the_gains(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], jobs: str
+) -> None:
+    """Table II's gains leave the envelope: exit 2, one line, also from the worker process."""
+    f = write(tmp_path, {**SMALL, "params": {**SMALL["params"], "controller_gains": "table_ii"}})
+    out = tmp_path / "o.json"
+    assert main(["plan", "--scenario", str(f), "--json", str(out), "--jobs", jobs]) == 2
+    err = capsys.readouterr().err
+    assert "hybridnet: error: params.controller_gains: " in err and "Traceback" not in err
+    assert "tracking error" in err and "max_tracking_error_m 10 m" in err
+    assert not out.exists()  # no plan is written
+
+
+def test_no_reachable_tdcc_exits_2_naming_e_max(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = write(tmp_path, {**SMALL, "params": {**SMALL["params"], "e_max_j": 10}})
+    assert main(["plan", "--scenario", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "params.e_max_j: none of the" in err and "(got 10.0)" in err
+    assert "Traceback" not in err

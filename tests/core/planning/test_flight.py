@@ -10,6 +10,7 @@ import pytest
 from hybridnet_core.params import Params
 from hybridnet_core.planning.flight import (
     ControllerGains,
+    FlightDiverged,
     QuadrotorParams,
     allocate,
     allocation_matrix,
@@ -171,6 +172,31 @@ def test_table_ii_gains_never_settle() -> None:
     # Vertical 10 m step: still oscillating by 10 m after 90 s
     tr = step_response(TABLE_II, step_m=(0, 0, 10), duration_s=120.0, quad=QUAD)
     assert np.abs(tr.position_m[-3000:, 2] - 10.0).max() > 9.9
+
+
+def test_envelope_stops_a_diverging_flight_at_the_first_sample_beyond_the_bound() -> None:
+    """docs/model.md, Envelope: no integrating to the end once the loop has left the bound."""
+    limits = MotionLimits.for_tracking()
+    path = np.array([[0.0, 0.0, 20.0], [400.0, 0.0, 20.0], [400.0, 300.0, 40.0]])
+    with pytest.raises(FlightDiverged) as info:
+        simulate_flight(path, 0.0, limits, TABLE_II, 0.02, max_tracking_error_m=10.0)
+    err = info.value
+    assert err.bound_m == 10.0
+    assert 10.0 < err.tracking_error_m < 11.0  # the first sample past it: stopped there
+    assert 0.0 < err.t_s < 10.0  # of a flight of 24 s
+    # The same flight, tuned, stays within a tenth of the bound to the end.
+    tuned = simulate_flight(path, 0.0, limits, TUNED, 0.02, max_tracking_error_m=10.0)
+    assert tuned.max_tracking_error_m < 1.0 and tuned.t_s[-1] > 20.0
+
+
+def test_a_non_finite_state_is_outside_any_envelope() -> None:
+    t = np.arange(50) * 0.01
+    zero = np.zeros((t.size, 3))
+    bad = hover_state((0.0, 0.0, 10.0))
+    bad[3] = math.nan  # a NaN velocity reaches the position within one step
+    with pytest.raises(FlightDiverged) as info:
+        simulate_reference(t, zero, zero, zero, quad=QUAD, gains=TUNED, initial_state=bad)
+    assert math.isnan(info.value.tracking_error_m) and info.value.t_s == pytest.approx(0.01)
 
 
 def test_tuned_gains_track_a_10_m_step() -> None:
