@@ -32,6 +32,7 @@ from hybridnet_nodes.sim_uav.vehicle import (
     Event,
     ItemReached,
     Landed,
+    LegRefused,
     MissionCompleted,
     SimVehicle,
     TookOff,
@@ -247,6 +248,12 @@ class SimUavEndpoint:
                 out += [self._msg_global_position_int(s), self._msg_extended_sys_state(s)]
             if isinstance(ev, Landed):
                 out.append(statustext(mavlink.MAV_SEVERITY_INFO, "landed, disarmed"))
+            if isinstance(ev, LegRefused):
+                # The ground station learns why the mission stopped (the text is cut at 50).
+                self._sync_server()
+                out.append(statustext(mavlink.MAV_SEVERITY_ERROR, "leg refused: flight envelope"))
+                if self.log is not None:
+                    self.log(ev.reason)
         return out
 
     def _sync_server(self) -> None:

@@ -21,6 +21,11 @@ no terrain: the ground is the home altitude everywhere.
 * NAV_RETURN_TO_LAUNCH: a level leg home at the current altitude, down to the ground,
   touchdown, disarm; the mission is complete.
 
+Envelope. A leg whose simulated flight leaves the envelope (``params.max_tracking_error_m``,
+docs/model.md; e.g. with ``controller_gains: table_ii``) is refused: the vehicle stays
+where it is (hovering, or on the ground), the mission stops and :class:`LegRefused` says
+why (a STATUSTEXT); the simulator keeps serving.
+
 Energy. A leg charges :func:`hybridnet_core.simulation.flown_energy_j` of its trajectory
 (the rotorcraft power (14)-(16) at the flown velocity); holding and hovering with nothing
 to do charge ``params.p_hover_w``; nothing is charged on the ground. The battery holds
@@ -42,8 +47,8 @@ import numpy as np
 
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.params import Params
-from hybridnet_core.planning.flight import Trajectory, simulate_flight
-from hybridnet_core.simulation import flown_energy_j, flown_energy_profile_j
+from hybridnet_core.planning.flight import FlightDiverged, Trajectory, simulate_flight
+from hybridnet_core.simulation import diverged_error, flown_energy_j, flown_energy_profile_j
 from hybridnet_core.uav_models import UavModels
 from hybridnet_nodes.mavlink.adapter import Command, CommandResult, MissionItem
 
@@ -114,7 +119,15 @@ class Landed:
     t_s: float
 
 
-Event = ItemReached | CurrentChanged | MissionCompleted | TookOff | Landed
+@dataclass(frozen=True)
+class LegRefused:
+    """A leg was not flown: its simulated flight left the envelope (``reason`` says how)."""
+
+    t_s: float
+    reason: str
+
+
+Event = ItemReached | CurrentChanged | MissionCompleted | TookOff | Landed | LegRefused
 
 _ZERO3 = (0.0, 0.0, 0.0)
 
@@ -442,7 +455,11 @@ class SimVehicle:
             reached = step[2]
             if float(np.linalg.norm(target - np.asarray(pos))) >= MIN_LEG_M:
                 seq = self.current_seq if self._origin == "mission" else -1
-                self._segment = self._leg(t, np.asarray(pos), target, seq)
+                try:
+                    self._segment = self._leg(t, np.asarray(pos), target, seq)
+                except FlightDiverged as exc:
+                    self._refuse_leg(t, pos, exc)
+                    return True
                 if self.landed:
                     self._events.append(TookOff(t))
                 self.landed = False
@@ -478,6 +495,14 @@ class SimVehicle:
             self.mission_active = False
             return False
         raise AssertionError(f"unknown step {step}")  # pragma: no cover
+
+    def _refuse_leg(self, t: float, pos: tuple[float, float, float], exc: FlightDiverged) -> None:
+        """Stay at ``pos`` and drop the plan: a diverged leg is not flown (nor a crash)."""
+        self._steps.clear()
+        self._pending_action = None
+        self.mission_active = False
+        self._events.append(LegRefused(t, str(diverged_error(self.params, "a leg", exc))))
+        self._segment = self._idle(t, pos)
 
     def _complete(self, t: float) -> None:
         self.mission_active = False
@@ -543,7 +568,7 @@ class SimVehicle:
         m = self.models
         traj = simulate_flight(
             np.vstack([start, target]), [0.0, 0.0], m.limits, m.gains, self.params.flight_dt_s,
-            quad=m.quad,
+            quad=m.quad, max_tracking_error_m=self.params.max_tracking_error_m,
         )  # fmt: skip
         lat, lon, alt = self.frame.to_wgs84(traj.position_m)
         end = traj.position_m[-1]

@@ -16,6 +16,7 @@ from hybridnet_nodes.sim_uav.vehicle import (
     CurrentChanged,
     ItemReached,
     Landed,
+    LegRefused,
     MissionCompleted,
     SimVehicle,
 )
@@ -252,3 +253,23 @@ def test_same_item_in_a_new_mission_and_same_mode_leave_a_hold_alone() -> None:
     t_reached = next(e.t_s for e in events if isinstance(e, ItemReached) and e.seq == 1)
     t_left = next(e.t_s for e in events if isinstance(e, CurrentChanged) and e.seq == 2)
     assert t_left - t_reached == pytest.approx(POINTS[0][3], abs=1e-9)
+
+
+def test_a_leg_outside_the_envelope_is_refused_and_the_vehicle_carries_on() -> None:
+    """Table II gains diverge on the first level leg: it is refused (no crash), the vehicle
+    hovers where the climb left it and keeps answering."""
+    v = SimVehicle(*HOME, params=Params(controller_gains="table_ii"))
+    v.set_mission(local_mission(v, POINTS))
+    v.arm()
+    assert v.start_mission() == CommandResult.ACCEPTED
+    events = fly(v, until_s=60.0)
+    refused = [e for e in events if isinstance(e, LegRefused)]
+    assert len(refused) == 1
+    assert "params.controller_gains" in refused[0].reason and "envelope" in refused[0].reason
+    assert not v.mission_active and not v.in_leg and not v.landed
+    x, y, z = v.sample().position_m
+    assert abs(x) < 1.0 and abs(y) < 1.0 and abs(z - SAFETY_Z_M) < 1.0  # after the climb
+    assert not any(isinstance(e, ItemReached) and e.seq == 1 for e in events)
+    # It keeps serving: a command is still obeyed (a vertical leg stays inside the bound).
+    assert v.land() == CommandResult.ACCEPTED
+    assert any(isinstance(e, Landed) for e in fly(v, until_s=120.0))
