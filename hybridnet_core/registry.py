@@ -9,6 +9,10 @@ import numpy as np
 from hybridnet_core.errors import ScenarioError
 from hybridnet_core.terrain.model import Terrain
 
+#: Largest GD id: ids travel as ``uint32`` in the registry's clouds (a PointField has no
+#: 64-bit integer), so scenarios, the registry and its messages all accept [0, 2**32 - 1].
+MAX_GD_ID = 2**32 - 1
+
 
 @dataclass(frozen=True)
 class GroundDevices:
@@ -48,6 +52,10 @@ def register_ground_devices(
     xy_m = np.asarray(xy_m, dtype=float).reshape(-1, 2)
     if ids.size != xy_m.shape[0]:
         raise ScenarioError("gds", ids.size, f"{ids.size} ids for {xy_m.shape[0]} positions")
+    out_of_range = (ids < 0) | (ids > MAX_GD_ID)
+    if np.any(out_of_range):
+        k = int(np.flatnonzero(out_of_range)[0])
+        raise ScenarioError(f"gds.positions[{k}].id", int(ids[k]), f"must be in [0, {MAX_GD_ID}]")
     if np.unique(ids).size != ids.size:
         dup = ids[np.flatnonzero(np.bincount(np.unique(ids, return_inverse=True)[1]) > 1)[0]]
         raise ScenarioError("gds.id", int(dup), "duplicate GD id")

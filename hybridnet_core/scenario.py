@@ -18,9 +18,45 @@ import yaml
 
 from hybridnet_core.errors import ScenarioError
 from hybridnet_core.params import Params, params_from_mapping
+from hybridnet_core.registry import MAX_GD_ID
 
 DEFAULT_SCENARIO = "default.yaml"
 MAX_SEED = 2**63 - 1
+#: Most GDs a scenario may have (``gds.count`` or ``gds.positions``): 20x the largest
+#: benchmarked plan (N = 10 000, docs/benchmarks.md); the D2D graph grows with N.
+MAX_GDS = 200_000
+#: Largest scenario file, bytes: 200 000 ``{id, x_m, y_m}`` positions take about 9 MB.
+MAX_SCENARIO_BYTES = 16 * 2**20
+
+
+class _AliasRefused(Exception):
+    """A scenario file uses a YAML alias; the text says where."""
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """YAML's safe loader without aliases (``*name``), which scenarios never need.
+
+    An alias is refused as it is met, before anything is expanded: nested aliases
+    ("billion laughs") would otherwise build a document exponentially larger than its file.
+    """
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            mark = event.start_mark
+            raise _AliasRefused(
+                f"YAML aliases are not supported in scenario files (*{event.anchor} at line "
+                f"{mark.line + 1}, column {mark.column + 1}); write the value out"
+            )
+        return super().compose_node(parent, index)
+
+
+def _yaml(data: str | bytes) -> Any:
+    loader = _NoAliasLoader(data)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
 
 
 @dataclass(frozen=True)
@@ -69,16 +105,23 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     """Read and validate a scenario YAML file; ``None`` loads the built-in default."""
     if path is None:
         text = resources.files("hybridnet_core.scenarios").joinpath(DEFAULT_SCENARIO).read_text()
-        return parse_scenario(yaml.safe_load(text), base_dir=None, source="<built-in default>")
+        return parse_scenario(_yaml(text), base_dir=None, source="<built-in default>")
     p = Path(path)
     try:
-        text = p.read_text()
+        with p.open("rb") as f:
+            data = f.read(MAX_SCENARIO_BYTES + 1)  # bounded even for a pipe or device
     except OSError as exc:
         raise ScenarioError("--scenario", str(p), f"cannot read file: {exc.strerror}") from exc
+    if len(data) > MAX_SCENARIO_BYTES:
+        raise ScenarioError(
+            "--scenario", str(p), f"file larger than {MAX_SCENARIO_BYTES // 2**20} MiB"
+        )
     try:
-        doc = yaml.safe_load(text)
+        doc = _yaml(data)
     except yaml.YAMLError as exc:
         raise ScenarioError("--scenario", str(p), f"not valid YAML: {exc}") from exc
+    except _AliasRefused as exc:
+        raise ScenarioError("--scenario", str(p), str(exc)) from None
     return parse_scenario(doc, base_dir=p.parent, source=str(p))
 
 
@@ -162,10 +205,18 @@ def _gds(doc: Any, width: float, height: float) -> tuple[int | None, Any, Any]:
             raise ScenarioError("gds.count", count, "must be an integer")
         if count < 1:
             raise ScenarioError("gds.count", count, "need at least one GD")
+        if count > MAX_GDS:
+            raise ScenarioError("gds.count", count, f"at most {MAX_GDS} GDs (docs/scenario.md)")
         return count, None, None
     positions = g["positions"]
     if not isinstance(positions, list) or not positions:
         raise ScenarioError("gds.positions", positions, "must be a non-empty list")
+    if len(positions) > MAX_GDS:
+        raise ScenarioError(
+            "gds.positions",
+            f"<{len(positions)} positions>",
+            f"at most {MAX_GDS} GDs (docs/scenario.md)",
+        )
     ids: list[int] = []
     xy: list[tuple[float, float]] = []
     for k, entry in enumerate(positions):
@@ -173,8 +224,10 @@ def _gds(doc: Any, width: float, height: float) -> tuple[int | None, Any, Any]:
         if isinstance(entry, dict):
             e = _mapping(where, entry, {"id", "x_m", "y_m"})
             gd_id = e.get("id", k)
-            if isinstance(gd_id, bool) or not isinstance(gd_id, int) or gd_id < 0:
-                raise ScenarioError(f"{where}.id", gd_id, "must be a non-negative integer")
+            if isinstance(gd_id, bool) or not isinstance(gd_id, int):
+                raise ScenarioError(f"{where}.id", gd_id, f"must be an integer in [0, {MAX_GD_ID}]")
+            if not 0 <= gd_id <= MAX_GD_ID:  # the registry's uint32 (hybridnet_core.registry)
+                raise ScenarioError(f"{where}.id", gd_id, f"must be in [0, {MAX_GD_ID}]")
             x, y = e.get("x_m"), e.get("y_m")
         elif isinstance(entry, list | tuple) and len(entry) == 2:
             gd_id, (x, y) = k, entry

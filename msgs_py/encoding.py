@@ -24,11 +24,14 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Float64MultiArray, Header, Int64MultiArray, MultiArrayDimension
 
+from hybridnet_core.registry import MAX_GD_ID
+
 #: The scenario's metric frame: x east, y north, z up, metres, origin at the area's corner.
 MAP_FRAME = "map"
 
 #: Largest GD id: ids travel as ``uint32`` in clouds (PointField has no 64-bit integer).
-MAX_ID = 2**32 - 1
+#: One definition with the scenario loader's check (hybridnet_core.registry).
+MAX_ID = MAX_GD_ID
 
 # PointField datatype -> numpy type (without byte order).
 _POINT_TYPES: dict[int, str] = {

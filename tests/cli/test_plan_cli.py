@@ -134,3 +134,29 @@ def test_no_reachable_tdcc_exits_2_naming_e_max(
     err = capsys.readouterr().err
     assert "params.e_max_j: none of the" in err and "(got 10.0)" in err
     assert "Traceback" not in err
+
+
+def test_yaml_alias_bomb_exits_2_at_once_with_a_short_message(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Nested aliases ("billion laughs", 9^9 strings expanded): refused before expansion."""
+    import time
+
+    lines = ["a: &a [" + ", ".join(['"lol"'] * 9) + "]"]
+    for prev, name in zip("abcdefgh", "bcdefghi", strict=True):
+        lines.append(f"{name}: &{name} [" + ", ".join([f"*{prev}"] * 9) + "]")
+    f = tmp_path / "bomb.yaml"
+    f.write_text("\n".join(lines) + "\n")
+    t0 = time.perf_counter()
+    assert main(["plan", "--scenario", str(f)]) == 2
+    assert time.perf_counter() - t0 < 5.0
+    err = capsys.readouterr().err
+    assert len(err) < 2048 and "Traceback" not in err
+    assert "--scenario" in err and "YAML aliases are not supported" in err
+
+
+def test_too_many_gds_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = write(tmp_path, {**SMALL, "gds": {"count": 10**9}})
+    assert main(["plan", "--scenario", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "gds.count: at most 200000 GDs" in err and "(got 1000000000)" in err

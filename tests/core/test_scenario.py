@@ -3,6 +3,7 @@
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -10,6 +11,8 @@ from hybridnet_core.errors import ScenarioError
 from hybridnet_core.params import Params, params_from_mapping
 from hybridnet_core.scenario import load_scenario, parse_scenario
 from hybridnet_core.world import build_world
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "scenario.md"
 
 
 def parse(doc: dict):
@@ -65,6 +68,10 @@ BAD = [
     ({"terrain": {"source": "geotiff"}}, "terrain.path"),
     ({"eoc": {"x_m": 5000}}, "eoc.x_m"),
     ({"seed": -1}, "seed"),
+    ({"gds": {"count": 200_001}}, "gds.count"),
+    ({"gds": {"positions": [{"id": -1, "x_m": 1, "y_m": 1}]}}, "gds.positions[0].id"),
+    ({"gds": {"positions": [{"id": 2**32, "x_m": 1, "y_m": 1}]}}, "gds.positions[0].id"),
+    ({"gds": {"positions": [{"id": "7", "x_m": 1, "y_m": 1}]}}, "gds.positions[0].id"),
 ]
 
 
@@ -106,3 +113,89 @@ def test_params_mapping_keeps_defaults() -> None:
     assert params_from_mapping({"partition_refine": True}).partition_refine is True
     with pytest.raises(ScenarioError, match="true or false"):
         params_from_mapping({"partition_refine": 1})
+
+
+# --- input bounds ------------------------------------------------------------------------
+
+
+def test_gd_count_limit_is_documented_and_inclusive() -> None:
+    from hybridnet_core.scenario import MAX_GDS
+
+    assert MAX_GDS == 200_000 and "200 000" in DOCS.read_text()
+    assert parse({"gds": {"count": MAX_GDS}}).gd_count == MAX_GDS
+    with pytest.raises(ScenarioError, match=r"^gds\.count: at most 200000 GDs") as err:
+        parse({"gds": {"count": MAX_GDS + 1}})
+    assert err.value.value == MAX_GDS + 1
+
+
+def test_too_many_positions_are_refused_without_quoting_them() -> None:
+    from hybridnet_core.scenario import MAX_GDS
+
+    with pytest.raises(ScenarioError, match=r"^gds\.positions: at most") as err:
+        parse({"gds": {"positions": [[1.0, 1.0]] * (MAX_GDS + 1)}})
+    assert len(str(err.value)) < 200
+
+
+def test_gd_ids_share_the_registry_range() -> None:
+    """One definition: the scenario accepts exactly the ids the registry's uint32 carries."""
+    from hybridnet_core.registry import MAX_GD_ID
+    from msgs_py.encoding import MAX_ID
+
+    assert MAX_GD_ID == MAX_ID == 2**32 - 1
+    top = parse({"gds": {"positions": [{"id": MAX_GD_ID, "x_m": 1, "y_m": 1}]}})
+    assert top.gd_ids.tolist() == [MAX_GD_ID]
+    bad_id = r"gds\.positions\[0\]\.id: must be in \[0, 4294967295\]"
+    with pytest.raises(ScenarioError, match=bad_id):
+        parse({"gds": {"positions": [{"id": MAX_GD_ID + 1, "x_m": 1, "y_m": 1}]}})
+
+
+def test_register_ground_devices_checks_the_id_range() -> None:
+    from hybridnet_core.registry import register_ground_devices
+    from hybridnet_core.terrain.model import Terrain
+
+    terrain = Terrain(np.zeros((5, 5)), cell_m=25.0)  # 100 m x 100 m, flat
+    with pytest.raises(ScenarioError, match=r"gds\.positions\[1\]\.id"):
+        register_ground_devices(np.array([0, 2**32]), np.ones((2, 2)), terrain, 1.5)
+
+
+def billion_laughs(levels: int = 9) -> str:
+    lines = ["a: &a [" + ", ".join(['"lol"'] * 9) + "]"]
+    names = "abcdefghijklmnop"
+    for k in range(1, levels):
+        lines.append(f"{names[k]}: &{names[k]} [" + ", ".join([f"*{names[k - 1]}"] * 9) + "]")
+    return "\n".join(lines) + "\n"
+
+
+def test_yaml_aliases_are_refused_before_expansion(tmp_path: Path) -> None:
+    f = tmp_path / "bomb.yaml"
+    f.write_text(billion_laughs())  # 9^9 = 387 million strings if expanded
+    with pytest.raises(ScenarioError, match="YAML aliases are not supported") as err:
+        load_scenario(f)
+    assert err.value.field == "--scenario" and len(str(err.value)) < 300
+    # A harmless alias too: the format never needs them (a merge key is one).
+    f.write_text("area: &a {width_m: 1000, height_m: 1000}\nterrain: {source: synthetic}\n"
+                 "eoc: {<<: *a}\n")  # fmt: skip
+    with pytest.raises(ScenarioError, match=r"\*a at line 3"):
+        load_scenario(f)
+    f.write_text("area: &a {width_m: 1000, height_m: 1000}\n")  # an anchor alone is fine
+    assert load_scenario(f).width_m == 1000.0
+
+
+def test_scenario_file_size_is_capped(tmp_path: Path) -> None:
+    from hybridnet_core.scenario import MAX_SCENARIO_BYTES
+
+    assert MAX_SCENARIO_BYTES == 16 * 2**20
+    f = tmp_path / "big.yaml"
+    f.write_bytes(b"# padding\n" * (MAX_SCENARIO_BYTES // 10 + 1))
+    with pytest.raises(ScenarioError, match=r"^--scenario: file larger than 16 MiB"):
+        load_scenario(f)
+
+
+def test_error_messages_quote_values_truncated() -> None:
+    from hybridnet_core.errors import MAX_VALUE_REPR
+
+    huge = {"k": ["x" * 10_000] * 10_000}
+    text = str(ScenarioError("gds", huge, "bad"))
+    assert len(text) < MAX_VALUE_REPR + 50 and text.startswith("gds: bad (got {'k': [")
+    assert str(ScenarioError("f", "table_ii", "m")) == "f: m (got 'table_ii')"  # short: as is
+    assert str(ScenarioError("f", 2**64, "m")) == f"f: m (got {2**64})"
