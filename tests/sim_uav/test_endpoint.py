@@ -164,3 +164,23 @@ def test_heartbeat_stop_silences_everything() -> None:
     assert ep.receive(command(Command.COMPONENT_ARM_DISARM, 1), 1.6) == []
     assert ep.vehicle.armed  # still listening and flying, only silent
     assert ep.counters.silenced > 0
+
+
+def test_a_leg_outside_the_envelope_is_announced_and_the_endpoint_keeps_serving() -> None:
+    """Table II gains: the level leg is refused with a STATUSTEXT error, commands still ack."""
+    from hybridnet_core.params import Params
+
+    ep = SimUavEndpoint(
+        SimVehicle(*HOME, Params(controller_gains="table_ii")), system_id=1, speedup=50.0
+    )
+    assert upload(ep, climb_mission(ep), 0.0) == MissionResult.ACCEPTED
+    ep.receive(command(Command.COMPONENT_ARM_DISARM, 1), 0.0)
+    ep.receive(command(Command.MISSION_START), 0.0)
+    out = [m for k in range(1, 20) for m in ep.tick(0.05 * k)]  # 47 s simulated
+    texts = [(m.severity, m.text) for m in of_type(out, "STATUSTEXT")]
+    assert (mavlink.MAV_SEVERITY_ERROR, "leg refused: flight envelope") in texts
+    # The take-off (a vertical leg) is flown, the waypoint is not.
+    assert [m.seq for m in of_type(out, "MISSION_ITEM_REACHED")] == [0]
+    assert not ep.vehicle.mission_active
+    out = ep.receive(command(Command.NAV_LAND), 1.0)
+    assert acks(out) == [(Command.NAV_LAND, CommandResult.ACCEPTED)]
