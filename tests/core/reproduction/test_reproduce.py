@@ -10,16 +10,10 @@ import pytest
 from hybridnet_core.cli.reproduce_cmd import add_parser, run
 from hybridnet_core.errors import ScenarioError
 from hybridnet_core.report.strict_json import loads_strict
-from hybridnet_core.reproduce import (
-    FIGURES,
-    ROWS,
-    SCHEMA,
-    Summary,
-    aggregate,
-    format_summary,
-    reproduce,
-    table_markdown,
-)
+from hybridnet_core.reproduction.grid import reproduce
+from hybridnet_core.reproduction.spec import FIGURES, SCHEMA
+from hybridnet_core.reproduction.summary import Summary, aggregate, format_summary
+from hybridnet_core.reproduction.tables import ROWS, table_markdown
 
 _NUM = r"-?\d+(\.\d+)?(e[+-]\d+)?"
 NUMBER = re.compile(
@@ -47,7 +41,10 @@ def test_tiny_grid_writes_the_table_the_json_and_the_figures(tmp_path: Path) -> 
         assert cells[1] == row.paper and cells[4] == row.why
         for cell in cells[2:4]:
             # A gain over a scheme that did not do the whole task does not exist.
-            if cell == "n/a" and row.metric.startswith("ee_gain_pct_"):
+            if cell == "n/a" and row.metric.startswith(("ee_gain_pct_", "bpj_gain_pct_")):
+                continue
+            if row.digits < 0:  # a 0/1 metric: how many runs
+                assert re.match(r"^\d+/1 runs$", cell), (row.quantity, cell)
                 continue
             assert NUMBER.match(cell), (row.quantity, cell)
     for name in FIGURES:
