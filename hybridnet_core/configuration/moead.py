@@ -88,7 +88,14 @@ def configure_network(
     ref_dirs = get_reference_directions("uniform", 2, n_partitions=pop_size - 1)
     algorithm = ParallelMOEAD(ref_dirs, n_neighbors=max(2, min(15, pop_size // 2)), sampling=start)
     result = minimize(problem, algorithm, ("n_gen", generations), seed=seed, verbose=False)
-    x = np.vstack([start, np.atleast_2d(result.pop.get("X"))])
+    # Proposition 2's corner of every x (each y_i at its lower bound of (44)) is evaluated
+    # too: where the rate does not follow the power (the LoRa rate) it is the least-EC
+    # point of that x, which a stochastic search only approaches.
+    corners = np.column_stack(
+        [np.arange(1, len(evaluator.uav_counts) + 1, dtype=float),
+         np.zeros((len(evaluator.uav_counts), evaluator.num_tdccs))]
+    )  # fmt: skip
+    x = np.vstack([start, corners, np.atleast_2d(result.pop.get("X"))])
     return _front(problem, x, gamma)
 
 

@@ -77,3 +77,17 @@ def test_no_feasible_configuration_raises() -> None:
 
     with pytest.raises(InfeasibleConfiguration, match="E_max"):
         configure_network(Hopeless(), pop_size=6, generations=3, seed=0)
+
+
+def test_where_power_only_costs_energy_the_front_has_every_x_at_its_lower_bound() -> None:
+    class LoraLike(Toy):
+        """ERT does not depend on y (a fixed rate); EC grows with y: one point per x."""
+
+        def evaluate(self, num_uavs, power_w):  # type: ignore[no-untyped-def]
+            m = num_uavs.astype(float)
+            return Evaluation(100.0 / m, 10.0 * m + power_w.sum(axis=1), np.zeros(m.size))
+
+    config = configure_network(LoraLike(), pop_size=10, generations=5, seed=3)
+    assert [q.num_uavs for q in config.front] == [1, 2, 3, 4, 5, 6]
+    for q in config.front:
+        np.testing.assert_array_equal(q.power_w, LoraLike().power_bounds_w(q.num_uavs)[0])
