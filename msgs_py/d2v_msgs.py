@@ -194,7 +194,8 @@ def network_config_from_msg(msg: Float64MultiArray) -> NetworkConfig:
         last = front.shape[0] - 1
         raise MessageError(f"{_NC}.chosen", chosen, f"must index the front (0..{last})")
     counts = as_int64(front[:, 0], f"{_NC}.front.num_uavs")
-    check_finite(front[:, 1:], f"{_NC}.front", row_name="front point")
+    check_finite(front[:, 1:3], f"{_NC}.front", row_name="front point")
+    check_finite(front[:, 4:], f"{_NC}.front", row_name="front point")
     points = tuple(
         ParetoPoint(int(m), row[4:].copy(), float(row[1]), float(row[2]), float(row[3]))
         for m, row in zip(counts, front, strict=True)
@@ -281,10 +282,13 @@ def _check_point(point: ParetoPoint, k: int, tdcc_ids: np.ndarray) -> None:
         raise MessageError(
             f"{where}.power_w", float(power[k]), f"TDCC {int(tdcc_ids[k])}: must be >= 0"
         )
-    for name in ("ert_s", "ec_j", "ee"):
+    for name in ("ert_s", "ec_j"):
         value = getattr(point, name)
         if not math.isfinite(value):
             raise MessageError(f"{where}.{name}", value, "must be finite")
+    # +inf is (49)'s unbounded EE (a one-point front, docs/model.md); NaN and -inf are not.
+    if math.isnan(point.ee) or point.ee == -math.inf:
+        raise MessageError(f"{where}.ee", point.ee, "must be a number or +inf (unbounded)")
     for name in ("ert_s", "ec_j"):
         if getattr(point, name) < 0.0:
             raise MessageError(f"{where}.{name}", getattr(point, name), "must be >= 0")

@@ -87,7 +87,7 @@ ROWS: tuple[Row, ...] = (
         "latency_s_first",
         3,
         "T_i (13) at the LoRa rate of Sec. II.A, R_b = SF BW / 2^SF CR = 156.25 kbit/s: "
-        "52.4 ms per 1024-byte packet and a cluster's cache is |c| packets, so T_i grows "
+        "52.4 ms per 1024-byte packet and a cluster's cache is one packet per member, so T_i grows "
         "with the cluster size, i.e. with N (docs/model.md, (13)). The paper does not give "
         "its cluster sizes; its 11.04 s is 211 packets at this rate, more than C_max = 30.",
     ),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -39,7 +40,7 @@ def configs(draw: st.DrawFn) -> NetworkConfig:
             power_w=np.array(draw(st.lists(st.floats(0.0, 10.0), min_size=t, max_size=t))),
             ert_s=draw(finite),
             ec_j=draw(finite),
-            ee=draw(st.floats(-1e3, 1e3)),
+            ee=draw(st.floats(-1e3, 1e3) | st.just(math.inf)),  # +inf: (49) unbounded
         )
         for _ in range(draw(st.integers(1, 6)))
     )
@@ -250,3 +251,16 @@ def test_bad_assignments_are_rejected() -> None:
         assignment_from_msg(msg)
     with pytest.raises(MessageError, match="inconsistent lengths: tdcc_id 2, uav 1"):
         Assignment(tdcc_ids=np.array([3, 8]), uav_of_tdcc=np.array([0]))
+
+
+def test_front_ee_may_be_unbounded_but_not_nan() -> None:
+    cfg = one_point_config()
+    front = cfg.configuration.front
+    inf_point = replace(front[0], ee=math.inf)  # a one-point front: (49) unbounded
+    ok = replace(cfg, configuration=Configuration((inf_point, *front[1:]), inf_point, 0.5))
+    back = network_config_from_msg(network_config_to_msg(ok))
+    assert math.isinf(back.configuration.front[0].ee)
+    for bad in (math.nan, -math.inf):
+        point = replace(front[0], ee=bad)
+        with pytest.raises(MessageError, match="ee"):
+            replace(cfg, configuration=Configuration((point, *front[1:]), point, 0.5))

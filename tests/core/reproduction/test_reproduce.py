@@ -36,6 +36,7 @@ def test_tiny_grid_writes_the_table_the_json_and_the_figures(tmp_path: Path) -> 
     assert len(lines) == 2 and re.match(r"\[1/2\] N=20 seed=1 done in \d+\.\d s", lines[0])
     md = (tmp_path / "reproduction.md").read_text()
     for row in ROWS:
+        assert "|" not in row.quantity + row.paper + row.why  # would split a table cell
         cells = _cells(md, row.quantity)
         assert len(cells) == 5  # quantity, paper, N = 20, N = 30, why
         assert cells[1] == row.paper and cells[4] == row.why
