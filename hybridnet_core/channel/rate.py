@@ -26,9 +26,7 @@ def transmission_time_s(packet_bytes: float, rate_bps: ArrayLike) -> np.ndarray:
     return 8.0 * packet_bytes / np.asarray(rate_bps, dtype=float)
 
 
-def data_rate_bps(
-    capacity_bps: ArrayLike, model: str, lora_bps: float
-) -> np.ndarray:
+def data_rate_bps(capacity_bps: ArrayLike, model: str, lora_bps: float) -> np.ndarray:
     """Bit rate of a data transmission over a link of Shannon capacity ``capacity_bps``.
 
     ``model`` "lora": the LoRa PHY rate ``lora_bps`` of Sec. II.A, which no link carries

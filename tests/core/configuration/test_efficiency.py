@@ -17,9 +17,7 @@ def test_ee_min_max_hand_values() -> None:
     # N(ERT) = [0, 0.25, 1], N(EC) = [1, 0.375, 0]; Gamma 0.5: 1/0.5, 1/0.3125, 1/0.5
     np.testing.assert_allclose(energy_efficiency(ert, ec, gamma=0.5), [2.0, 3.2, 2.0])
     # Gamma 0.25: 1/0.75, 1/(0.0625 + 0.28125), 1/0.25
-    np.testing.assert_allclose(
-        energy_efficiency(ert, ec, gamma=0.25), [4 / 3, 1 / 0.34375, 4.0]
-    )
+    np.testing.assert_allclose(energy_efficiency(ert, ec, gamma=0.25), [4 / 3, 1 / 0.34375, 4.0])
     # Gamma = 1 ranks by time only: the fastest point is the ideal, (49) unbounded there.
     got = energy_efficiency(ert, ec, gamma=1.0)
     assert math.isinf(got[0]) and got[1:].tolist() == pytest.approx([4.0, 1.0])
@@ -27,9 +25,7 @@ def test_ee_min_max_hand_values() -> None:
     ref = energy_efficiency(
         ert, ec, gamma=0.5, reference_ert_s=[100.0, 400.0], reference_ec_j=[100.0, 1000.0]
     )
-    np.testing.assert_allclose(
-        ref, [1 / (0.5 * 8 / 9), 1 / (0.5 / 6 + 0.5 / 3), 1 / (0.5 * 2 / 3)]
-    )
+    np.testing.assert_allclose(ref, [1 / (0.5 * 8 / 9), 1 / (0.5 / 6 + 0.5 / 3), 1 / (0.5 * 2 / 3)])
     with pytest.raises(ValueError, match="gamma"):
         energy_efficiency(ert, ec, gamma=1.5)
     with pytest.raises(ValueError, match="outside the reference"):

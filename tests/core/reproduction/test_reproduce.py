@@ -16,9 +16,7 @@ from hybridnet_core.reproduction.summary import Summary, aggregate, format_summa
 from hybridnet_core.reproduction.tables import ROWS, table_markdown
 
 _NUM = r"-?\d+(\.\d+)?(e[+-]\d+)?"
-NUMBER = re.compile(
-    rf"^{_NUM}( ± {_NUM} \[{_NUM}, {_NUM}\])?( \(\d+/\d+ runs\))?$"
-)
+NUMBER = re.compile(rf"^{_NUM}( ± {_NUM} \[{_NUM}, {_NUM}\])?( \(\d+/\d+ runs\))?$")
 
 
 def _cells(markdown: str, quantity: str) -> list[str]:
