@@ -3,8 +3,9 @@ UAV flights with the same motion and rotorcraft models as ours, and the common-r
 
 Every scheme is scored with the same ERT (42) (max over UAVs and GDs/TDCCs of their response
 times) and EC (43) (UAV energies plus ground transmit energies), with the rotorcraft power
-(14)-(16), P_hover of Table II, the D2V channel (3) and the Shannon rate of
-``energy/response_time.py``. Readings: ``docs/model.md``.
+(14)-(16), P_hover of Table II, the D2V channel (3) and the data rate of
+``energy/response_time.py`` (LoRa by default), on one task: every GD's data at the EOC
+(:attr:`BaselineResult.complete`). Readings: ``docs/model.md``.
 """
 
 from __future__ import annotations
