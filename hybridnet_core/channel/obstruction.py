@@ -78,6 +78,8 @@ def shared_sample_counts(horizontal_m: np.ndarray, step_m: float) -> np.ndarray:
 
 def _groups_by_count(shared: np.ndarray) -> Iterator[tuple[np.ndarray, int]]:
     """Rows with equal shared count, in slices of at most ``_CHUNK_ELEMENTS`` elements."""
+    if shared.size == 0:  # no link left (e.g. every pair pruned): no group, not one empty one
+        return
     order = np.argsort(shared, kind="stable")
     counts = shared[order]
     edges = np.concatenate([[0], np.flatnonzero(np.diff(counts)) + 1, [counts.size]])
