@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from hybridnet_core.channel.obstruction import (
     EARTH_RADIUS_M,
@@ -137,3 +139,33 @@ def test_coarse_levels_are_nested_subsets(samples: int) -> None:
     levels = [set(t[s - 1 :: s].tolist()) for s in strides] + [set(t.tolist())]
     for coarse, fine in itertools.pairwise(levels):
         assert coarse <= fine and len(coarse) >= 2
+
+
+@pytest.mark.parametrize("n", [0, 1])
+def test_no_links_give_no_losses(n: int) -> None:
+    """An empty link set (every candidate pair pruned) is an empty result, not an error."""
+    from hybridnet_core.channel.obstruction import obstruction_within_margin_db
+
+    terrain, a, b, _ = random_links(n, terrain_seed=2, seed=3)
+    kw = dict(wavelength_m=0.6924, step_m=30.0)
+    assert terrain_obstruction_db(terrain, a, b, **kw).shape == (n,)
+    assert obstruction_within_margin_db(terrain, a, b, np.zeros(n), **kw).shape == (n,)
+
+
+@settings(max_examples=40, deadline=None)
+@example(n=3, seed=0, shift_db=-40.0)  # every margin negative: no row left to profile
+@example(n=0, seed=0, shift_db=0.0)
+@given(n=st.integers(0, 30), seed=st.integers(0, 2**32 - 1), shift_db=st.floats(-40.0, 40.0))
+def test_pruned_losses_agree_with_the_exact_ones(n: int, seed: int, shift_db: float) -> None:
+    """Exact where the link may close, above the margin elsewhere; inf for a negative margin."""
+    from hybridnet_core.channel.obstruction import obstruction_within_margin_db
+
+    terrain, a, b, rng = random_links(n, terrain_seed=5, seed=seed)
+    margin = rng.uniform(-5.0, 30.0, n) + shift_db
+    kw = dict(wavelength_m=0.6924, step_m=30.0)
+    exact = terrain_obstruction_db(terrain, a, b, **kw)
+    pruned = obstruction_within_margin_db(terrain, a, b, margin, **kw)
+    inside = exact <= margin
+    np.testing.assert_array_equal(pruned[inside], exact[inside])
+    assert np.all(pruned[~inside] > margin[~inside])
+    assert np.all(np.isinf(pruned[margin < 0]))

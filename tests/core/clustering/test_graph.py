@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.distance import pdist
 
 from hybridnet_core.channel.d2d import outage_probability
 from hybridnet_core.clustering.graph import candidate_links, max_link_range_m
@@ -141,3 +142,27 @@ def test_the_links_of_one_node_equal_the_full_calls() -> None:
         assert one.num_links == int(mine.sum()) > 0
         for name in ("src", "dst", "distance_m", "shadowing_db", "obstruction_db", "min_power_w"):
             np.testing.assert_array_equal(getattr(one, name), getattr(full, name)[mine])
+
+
+@pytest.mark.parametrize(
+    ("xy", "queried"),
+    [
+        ([[100.0, 100.0], [1800.0, 1800.0]], True),  # 2 GDs far apart: the pair is pruned
+        ([[0.0, 0.0], [2000.0, 2000.0]], False),  # beyond the k-d tree's range: no pair
+        ([[100.0, 100.0], [1500.0, 100.0], [100.0, 1500.0]], True),  # 1.4 km apart
+        ([[0.0, 0.0], [2000.0, 0.0], [0.0, 2000.0], [2000.0, 2000.0]], True),  # the corners
+        ([[500.0, 500.0]], False),
+    ],
+)
+def test_gds_out_of_range_over_terrain_have_no_links(xy: list[list[float]], queried: bool) -> None:
+    from hybridnet_core.terrain.synthetic import synthetic_terrain
+
+    terrain = synthetic_terrain(2000.0, 2000.0, relief_m=60.0, seed=1)
+    pts = np.asarray(xy)
+    xyz = np.column_stack([pts, terrain.height_at(pts[:, 0], pts[:, 1]) + 1.5])
+    # Within the k-d tree's range the margin prunes, not the query, drop the pairs.
+    assert (len(xy) > 1 and pdist(pts).min() < max_link_range_m(Params())) == queried
+    budget = candidate_links(xyz, terrain, Params(), np.random.default_rng(0))
+    assert budget.n == len(xy) and budget.num_links == 0
+    one = candidate_links(xyz, terrain, Params(), np.random.default_rng(0), involving=0)
+    assert one.num_links == 0
