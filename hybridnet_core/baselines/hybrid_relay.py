@@ -88,6 +88,16 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
     p = ctx.params
     models = ctx.models
     m = min(max(2, ctx.num_uavs), p.fleet_size)
+    if m < 2:  # a one-UAV fleet has no BS besides the relay: the scheme cannot run
+        return BaselineResult(
+            name=NAME,
+            ert_s=float("nan"),
+            ec_j=float("nan"),
+            num_uavs=0,
+            served_fraction=0.0,
+            within_e_max=True,
+            notes=f"needs at least one BS and the relay; the fleet has {p.fleet_size} UAV",
+        )
     nbs = m - 1
     gd = ctx.gd_xyz
     n = gd.shape[0]
@@ -112,7 +122,15 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
 
     # GD uploads to the BSs (clusters of one, P_max, FDMA: in parallel from the arrival).
     power = np.full(served.size, p.p_max_w)
-    up = tdcc_timing(models.timing, gd[served], bs[station_of[served]], power, np.ones(served.size))
+    # With d2v_interference the GDs of one BS share its channel, as Static D2V's (30).
+    up = tdcc_timing(
+        models.timing,
+        gd[served],
+        bs[station_of[served]],
+        power,
+        np.ones(served.size),
+        station_of[served],
+    )
     longest = np.zeros(nbs)
     np.maximum.at(longest, station_of[served], up.transmission_s)
     received = np.bincount(
@@ -135,8 +153,14 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
         order = order_tour(start, meet)
         busy, meet = busy[order], meet[order]
         route, tour_t, relay_e = fly_through(meet, ctx.eoc_xyz, ctx.terrain, relay_d0, models)
+        # One pick-up at a time: no BS interferes with another's transfer.
         link = tdcc_timing(
-            models.timing, bs[busy], meet, np.full(busy.size, p.p_max_w), count[busy]
+            models.timing,
+            bs[busy],
+            meet,
+            np.full(busy.size, p.p_max_w),
+            count[busy],
+            np.arange(busy.size),
         )
         transfer = link.transmission_s + link.propagation_s
         ends, hold, relay_total = relay_schedule(
