@@ -298,7 +298,9 @@ def _trapezoid_times(
     capped = v_peak > v_cap
     v = np.where(capped, v_cap, v_peak)
     t1 = v / a1
-    cruise = np.maximum(d - v**2 / (2 * a1) - v**2 / (2 * a2), 0.0) / v
+    # A zero-length segment (a TDCC on the EOC) has v = 0: 0 / 0 only where not capped.
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cruise = np.maximum(d - v**2 / (2 * a1) - v**2 / (2 * a2), 0.0) / v
     t2 = t1 + cruise
     t3 = t2 + v / a2
     return (

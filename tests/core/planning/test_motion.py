@@ -345,3 +345,17 @@ def test_path_timing_holds_and_vectorised_times() -> None:
     assert times[7] == pytest.approx(path_profiles(batch[7], PAPER, 3.0).total_time_s)
     uv = path_time_s(batch, PAPER, 3.0, cruise_m_s=15.0)
     assert np.all(uv >= times)
+
+
+def test_a_zero_length_segment_takes_no_time_and_warns_nothing() -> None:
+    """A TDCC on the EOC gives a repeated waypoint: a rest-to-rest profile of length 0."""
+    import warnings
+
+    w = np.array([[0.0, 0.0, 50.0], [0.0, 0.0, 50.0], [100.0, 0.0, 50.0], [100.0, 0.0, 50.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # 0 / 0 in a branch np.where discards must stay quiet
+        times = segment_times_s(w, MotionLimits(v_max_m_s=10.0))
+        uv = segment_times_s(w, PAPER, cruise_m_s=10.0)
+    np.testing.assert_array_equal(times[[0, 2]], [0.0, 0.0])
+    assert times[1] == pytest.approx(10.0 + 10.0 / 13.92159, abs=1e-5)
+    np.testing.assert_array_equal(uv[[0, 2]], [0.0, 0.0])
