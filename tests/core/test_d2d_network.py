@@ -1,12 +1,13 @@
 """Problem (P1) end to end: the invariants of the partition document, seeded exactness."""
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import networkx as nx
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from hybridnet_core.d2d_network import establish_d2d_network
@@ -52,6 +53,10 @@ def check_invariants(out: dict) -> None:
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# Every candidate pair pruned: crashed in obstruction._groups_by_count (issue 8).
+@example(n=2, seed=0, c_max=1, relief=0.0, refine=False)
+@example(n=2, seed=1, c_max=30, relief=60.0, refine=True)
+@example(n=1, seed=0, c_max=1, relief=200.0, refine=True)
 @given(
     n=st.integers(1, 120),
     seed=st.integers(0, 10_000),
@@ -70,6 +75,62 @@ def test_partition_invariants(n: int, seed: int, c_max: int, relief: float, refi
         }
     )
     check_invariants(out)
+
+
+@st.composite
+def sparse_layouts(draw: st.DrawFn) -> tuple[float, list[tuple[float, float]]]:
+    """A square area and up to 8 GDs anywhere in it (edges and corners too), some repeated."""
+    side = draw(st.sampled_from([1000.0, 3000.0, 6000.0]))
+    coord = st.floats(0.0, side, allow_nan=False)
+    xy = draw(st.lists(st.tuples(coord, coord), min_size=1, max_size=6))
+    copies = draw(st.lists(st.sampled_from(xy), max_size=2))
+    return side, xy + copies
+
+
+SPARSE_LAYOUTS = {
+    "one": (1000.0, [(500.0, 500.0)]),
+    "two far apart": (2000.0, [(100.0, 100.0), (1800.0, 1800.0)]),
+    "three 1.4 km apart": (3000.0, [(100.0, 100.0), (1500.0, 100.0), (100.0, 1500.0)]),
+    "corners": (2000.0, [(0.0, 0.0), (2000.0, 0.0), (0.0, 2000.0), (2000.0, 2000.0)]),
+    "isolated": (
+        6000.0,
+        [(500.0, 500.0), (3000.0, 500.0), (5500.0, 500.0), (1500.0, 3500.0), (4500.0, 5500.0)],
+    ),
+    "one point": (1000.0, [(400.0, 400.0)] * 5),
+}
+
+
+def _with_examples(test: Callable[..., None]) -> Callable[..., None]:
+    """@example of every layout of :data:`SPARSE_LAYOUTS`, clusters of one and of 30."""
+    for layout in SPARSE_LAYOUTS.values():
+        test = example(layout=layout, c_max=1)(example(layout=layout, c_max=30)(test))
+    return test
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@_with_examples
+@given(layout=sparse_layouts(), c_max=st.integers(1, 4))
+def test_sparse_partition_invariants(
+    layout: tuple[float, list[tuple[float, float]]], c_max: int
+) -> None:
+    """Few GDs, far apart or on one point: every GD is clustered, an isolated one alone."""
+    side, xy = layout
+    out = run(
+        {
+            "seed": 0,
+            "area": {"width_m": side, "height_m": side},
+            "terrain": {"source": "synthetic", "relief_m": 60.0, "seed": 1},
+            "gds": {"positions": [list(p) for p in xy]},
+            "params": {"c_max": c_max},
+        }
+    )
+    check_invariants(out)
+    json.loads(json.dumps(out), parse_constant=_reject)  # strict JSON: no NaN / Infinity
+    assert len(out["clusters"]) >= -(-len(xy) // c_max)
+
+
+def _reject(constant: str) -> None:
+    raise ValueError(f"{constant} is not JSON")
 
 
 def test_same_seed_same_output_and_other_seed_differs() -> None:
