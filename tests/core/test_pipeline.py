@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import json
+import math
 import pickle
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
 
 from hybridnet_core.assignment.hungarian import assign_tdccs
 from hybridnet_core.errors import ScenarioError
@@ -127,3 +131,74 @@ def test_worker_map_raises_the_first_error_in_item_order() -> None:
         )
     finally:
         worker.close()
+
+
+@st.composite
+def sparse_plans(draw: st.DrawFn) -> dict:
+    """A scenario of up to 6 GDs anywhere in a square (some repeated), the EOC anywhere or
+    on a GD, and the model switches that change the D2V stage's shape."""
+    side = draw(st.sampled_from([1000.0, 3000.0, 8000.0]))
+    coord = st.floats(0.0, side, allow_nan=False)
+    xy = draw(st.lists(st.tuples(coord, coord), min_size=1, max_size=4))
+    xy += draw(st.lists(st.sampled_from(xy), max_size=2))
+    eoc = draw(st.one_of(st.tuples(coord, coord), st.sampled_from(xy)))
+    return {
+        "seed": draw(st.integers(0, 1000)),
+        "area": {"width_m": side, "height_m": side},
+        "terrain": {"source": "synthetic", "relief_m": draw(st.sampled_from([0.0, 150.0]))},
+        "gds": {"positions": [list(p) for p in xy]},
+        "eoc": {"x_m": eoc[0], "y_m": eoc[1]},
+        "params": {
+            "fleet_size": draw(st.integers(1, 4)),
+            "c_max": draw(st.integers(1, 3)),
+            "d2v_interference": draw(st.booleans()),
+            "moead_pop_size": 8,
+            "moead_generations": 4,
+            "algorithm4_iterations": 2,
+        },
+    }
+
+
+def _plan_doc(gds: list, eoc: tuple[float, float], side: float = 2000.0, **params: object) -> dict:
+    return {
+        "seed": 0,
+        "area": {"width_m": side, "height_m": side},
+        "gds": {"positions": gds},
+        "eoc": {"x_m": eoc[0], "y_m": eoc[1]},
+        "params": {"moead_pop_size": 8, "moead_generations": 4, **params},
+    }
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@example(doc=_plan_doc([[500.0, 500.0]], (100.0, 100.0)))  # N = 1 (issue 8: Only D2D)
+@example(doc=_plan_doc([[100.0, 100.0], [1800.0, 1800.0]], (0.0, 0.0)))
+@example(doc=_plan_doc([[0.0, 0.0], [2000.0, 0.0], [0.0, 2000.0], [2000.0, 2000.0]], (0.0, 0.0)))
+@example(doc=_plan_doc([[400.0, 400.0]] * 4, (400.0, 400.0), c_max=1))
+@example(doc=_plan_doc([[100.0, 100.0], [1500.0, 100.0]], (0.0, 0.0), fleet_size=1))
+@example(doc=_plan_doc([[100.0, 100.0], [900.0, 100.0]], (0.0, 0.0), d2v_interference=True))
+@given(doc=sparse_plans())
+def test_sparse_plans_serve_or_report_every_tdcc(doc: dict) -> None:
+    """Every TDCC is on one UAV or reported unreachable; none reachable is a ScenarioError."""
+    from hybridnet_core.report.plan_json import plan_document
+    from hybridnet_core.scenario import parse_scenario
+    from hybridnet_core.world import build_world
+
+    world = build_world(parse_scenario(doc, base_dir=None, source="test"))
+    try:
+        run = run_plan(world)
+    except ScenarioError as err:
+        assert err.field == "gds"  # no TDCC can be reached by any UAV
+        return
+    out = plan_document(run.net, run.flown, comparison=run.comparison, baselines=run.baselines)
+    json.dumps(out)
+    tdccs = set(run.d2d.election.tdccs.tolist())
+    unreachable = set(run.net.unreachable)
+    plan = run.net.plan
+    assert sorted(run.net.tdcc_gd.tolist()) == sorted(tdccs - unreachable)
+    assert run.net.tdcc_gd.size and np.all(
+        (plan.uav_of_tdcc >= 0) & (plan.uav_of_tdcc < len(plan.routes))
+    )
+    for j, route in enumerate(plan.routes):  # each of the UAV's TDCCs at one of its hover points
+        mine = int(np.count_nonzero(plan.uav_of_tdcc == j))
+        assert sorted(int(k) for h in route.hover_tdccs for k in h) == list(range(mine))
+    assert math.isfinite(out["ert_s"]) and math.isfinite(out["ec_j"])
