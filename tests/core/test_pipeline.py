@@ -176,9 +176,11 @@ def _plan_doc(gds: list, eoc: tuple[float, float], side: float = 2000.0, **param
 @example(doc=_plan_doc([[400.0, 400.0]] * 4, (400.0, 400.0), c_max=1))
 @example(doc=_plan_doc([[100.0, 100.0], [1500.0, 100.0]], (0.0, 0.0), fleet_size=1))
 @example(doc=_plan_doc([[100.0, 100.0], [900.0, 100.0]], (0.0, 0.0), d2v_interference=True))
+# Found by the fuzz profile: one UAV can fly to either TDCC alone, not to both.
+@example(doc=_plan_doc([[0.0, 0.0], [3030.0, 0.0]], (0.0, 3119.0), 8000.0, fleet_size=1, c_max=1))
 @given(doc=sparse_plans())
 def test_sparse_plans_serve_or_report_every_tdcc(doc: dict) -> None:
-    """Every TDCC is on one UAV or reported unreachable; none reachable is a ScenarioError."""
+    """Every TDCC is on one UAV or reported unreachable; an infeasible fleet is a ScenarioError."""
     from hybridnet_core.report.plan_json import plan_document
     from hybridnet_core.scenario import parse_scenario
     from hybridnet_core.world import build_world
@@ -187,7 +189,9 @@ def test_sparse_plans_serve_or_report_every_tdcc(doc: dict) -> None:
     try:
         run = run_plan(world)
     except ScenarioError as err:
-        assert err.field == "gds"  # no TDCC can be reached by any UAV
+        # No TDCC can be reached by any UAV, or the fleet cannot serve them all within
+        # E_max (45) (e.g. one UAV, two TDCCs each reachable only alone): reported, exit 2.
+        assert err.field in ("gds", "params.fleet_size"), err
         return
     out = plan_document(run.net, run.flown, comparison=run.comparison, baselines=run.baselines)
     json.dumps(out)
