@@ -27,8 +27,13 @@ class HeightField(Protocol):
 def knife_edge_loss_db(v: ArrayLike) -> np.ndarray:
     """J(v) = 6.9 + 20 log10(sqrt((v - 0.1)^2 + 1) + v - 0.1) for v > -0.78, else 0."""
     v = np.asarray(v, dtype=float)
-    loss = 6.9 + 20.0 * np.log10(np.sqrt((v - 0.1) ** 2 + 1.0) + v - 0.1)
-    return np.where(v > -0.78, loss, 0.0)
+    on = v > -0.78
+    # Antennas a hair apart give |v| ~ 1e300: far below -0.78 the discarded branch would
+    # cancel to log10(0) or NaN, far above it overflows to an infinite loss (blocked).
+    w = np.where(on, v, 0.0)
+    with np.errstate(over="ignore"):
+        loss = 6.9 + 20.0 * np.log10(np.sqrt((w - 0.1) ** 2 + 1.0) + w - 0.1)
+    return np.where(on, loss, 0.0)
 
 
 def fresnel_parameter(

@@ -30,6 +30,17 @@ def test_knife_edge_hand_values() -> None:
     assert knife_edge_loss_db(-0.78) == pytest.approx(0.0, abs=0.01)  # continuous at the cut
 
 
+def test_knife_edge_loss_of_extreme_v_is_exact_and_quiet() -> None:
+    """|v| ~ 1e300 (GDs a hair apart): 0 far below the cut, an infinite loss far above."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        loss = knife_edge_loss_db([-1e300, -np.inf, np.nan, 1e300, np.inf, 2.4])
+    np.testing.assert_array_equal(loss[:5], [0.0, 0.0, 0.0, np.inf, np.inf])
+    assert loss[5] == pytest.approx(20.54, abs=0.01)
+
+
 def test_fresnel_parameter_hand_value() -> None:
     # 10 sqrt(2 * 1000 / (0.5 * 500 * 500)) = 1.2649
     assert fresnel_parameter(10.0, 500.0, 500.0, 0.5) == pytest.approx(1.26491, rel=1e-5)
