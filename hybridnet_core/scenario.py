@@ -29,30 +29,58 @@ MAX_GDS = 200_000
 MAX_SCENARIO_BYTES = 16 * 2**20
 
 
-class _AliasRefused(Exception):
-    """A scenario file uses a YAML alias; the text says where."""
+#: Most YAML nodes a scenario may expand to, aliases counted at every use: 200 000
+#: positions of ``{id, x_m, y_m}`` are about 1.4 million.
+MAX_YAML_NODES = 5_000_000
 
 
-class _NoAliasLoader(yaml.SafeLoader):
-    """YAML's safe loader without aliases (``*name``), which scenarios never need.
+class _YamlTooLarge(Exception):
+    """A scenario document expands to more than :data:`MAX_YAML_NODES` nodes."""
 
-    An alias is refused as it is met, before anything is expanded: nested aliases
-    ("billion laughs") would otherwise build a document exponentially larger than its file.
+
+class _BoundedLoader(yaml.SafeLoader):
+    """YAML's safe loader with a budget on the expanded document.
+
+    Aliases (``*name``) are allowed (PyYAML itself writes them for repeated values), but the
+    composed node graph is measured with every alias expanded before anything is built:
+    nested aliases ("billion laughs") would otherwise make a 1 KB file a document of
+    gigabytes for whatever walks it. The measure is linear in the file (memoised per node).
     """
 
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if self.check_event(yaml.AliasEvent):
-            event = self.peek_event()
-            mark = event.start_mark
-            raise _AliasRefused(
-                f"YAML aliases are not supported in scenario files (*{event.anchor} at line "
-                f"{mark.line + 1}, column {mark.column + 1}); write the value out"
+    def compose_document(self) -> Any:
+        node = super().compose_document()
+        size = _expanded_nodes(node, {})
+        if size > MAX_YAML_NODES:
+            raise _YamlTooLarge(
+                f"YAML aliases expand the document to more than {MAX_YAML_NODES:,} nodes "
+                f"(at least {size:,}); write the values out"
             )
-        return super().compose_node(parent, index)
+        return node
+
+
+def _expanded_nodes(node: yaml.Node, seen: dict[int, int]) -> int:
+    """Nodes of ``node`` with every alias expanded (a shared node counts at each use)."""
+    key = id(node)
+    if key in seen:
+        return seen[key]
+    seen[key] = MAX_YAML_NODES + 1  # a node reached again while measuring it: a cycle
+    total = 1
+    if isinstance(node, yaml.SequenceNode):
+        for child in node.value:
+            total += _expanded_nodes(child, seen)
+            if total > MAX_YAML_NODES:
+                break
+    elif isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            total += _expanded_nodes(k, seen) + _expanded_nodes(v, seen)
+            if total > MAX_YAML_NODES:
+                break
+    seen[key] = total
+    return total
 
 
 def _yaml(data: str | bytes) -> Any:
-    loader = _NoAliasLoader(data)
+    loader = _BoundedLoader(data)
     try:
         return loader.get_single_data()
     finally:
@@ -120,7 +148,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         doc = _yaml(data)
     except yaml.YAMLError as exc:
         raise ScenarioError("--scenario", str(p), f"not valid YAML: {exc}") from exc
-    except _AliasRefused as exc:
+    except _YamlTooLarge as exc:
         raise ScenarioError("--scenario", str(p), str(exc)) from None
     return parse_scenario(doc, base_dir=p.parent, source=str(p))
 

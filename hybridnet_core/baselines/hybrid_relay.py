@@ -15,6 +15,7 @@ counted at P_hover in EC and in the UAVs' times.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -95,6 +96,17 @@ def evaluate(ctx: BaselineContext) -> BaselineResult:
     """
     p = ctx.params
     n = ctx.gd_xyz.shape[0]
+    if p.fleet_size < 2:  # a one-UAV fleet has no BS besides the relay: the scheme cannot run
+        return BaselineResult(
+            name=NAME,
+            ert_s=math.nan,
+            ec_j=math.nan,
+            num_uavs=0,
+            served_fraction=0.0,
+            delivered_bits=0.0,
+            within_e_max=True,
+            notes=f"needs at least one BS and the relay; the fleet has {p.fleet_size} UAV",
+        )
     first = min(max(2, ctx.num_uavs), p.fleet_size)
     last = min(p.fleet_size, n + 1)
     result = grow_fleet(first, last, lambda m: evaluate_fleet(ctx, m))
@@ -131,7 +143,15 @@ def evaluate_fleet(ctx: BaselineContext, m: int) -> BaselineResult:
 
     # GD uploads to the BSs (clusters of one, P_max, FDMA: in parallel from the arrival).
     power = np.full(served.size, p.p_max_w)
-    up = tdcc_timing(models.timing, gd[served], bs[station_of[served]], power, np.ones(served.size))
+    # With d2v_interference the GDs of one BS share its channel, as Static D2V's (30).
+    up = tdcc_timing(
+        models.timing,
+        gd[served],
+        bs[station_of[served]],
+        power,
+        np.ones(served.size),
+        station_of[served],
+    )
     longest = np.zeros(nbs)
     np.maximum.at(longest, station_of[served], up.transmission_s)
     received = np.bincount(
@@ -154,8 +174,14 @@ def evaluate_fleet(ctx: BaselineContext, m: int) -> BaselineResult:
         order = order_tour(start, meet)
         busy, meet = busy[order], meet[order]
         route, tour_t, relay_e = fly_through(meet, ctx.eoc_xyz, ctx.terrain, relay_d0, models)
+        # One pick-up at a time: no BS interferes with another's transfer.
         link = tdcc_timing(
-            models.timing, bs[busy], meet, np.full(busy.size, p.p_max_w), count[busy]
+            models.timing,
+            bs[busy],
+            meet,
+            np.full(busy.size, p.p_max_w),
+            count[busy],
+            np.arange(busy.size),
         )
         transfer = link.transmission_s + link.propagation_s
         ends, hold, relay_total = relay_schedule(

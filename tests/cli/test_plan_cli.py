@@ -193,7 +193,7 @@ def test_yaml_alias_bomb_exits_2_at_once_with_a_short_message(
     assert time.perf_counter() - t0 < 5.0
     err = capsys.readouterr().err
     assert len(err) < 2048 and "Traceback" not in err
-    assert "--scenario" in err and "YAML aliases are not supported" in err
+    assert "--scenario" in err and "YAML aliases expand the document" in err
 
 
 def test_too_many_gds_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -166,19 +166,28 @@ def billion_laughs(levels: int = 9) -> str:
     return "\n".join(lines) + "\n"
 
 
-def test_yaml_aliases_are_refused_before_expansion(tmp_path: Path) -> None:
+def test_yaml_alias_bombs_are_refused_before_expansion(tmp_path: Path) -> None:
     f = tmp_path / "bomb.yaml"
     f.write_text(billion_laughs())  # 9^9 = 387 million strings if expanded
-    with pytest.raises(ScenarioError, match="YAML aliases are not supported") as err:
+    with pytest.raises(ScenarioError, match="YAML aliases expand the document") as err:
         load_scenario(f)
     assert err.value.field == "--scenario" and len(str(err.value)) < 300
-    # A harmless alias too: the format never needs them (a merge key is one).
-    f.write_text("area: &a {width_m: 1000, height_m: 1000}\nterrain: {source: synthetic}\n"
-                 "eoc: {<<: *a}\n")  # fmt: skip
-    with pytest.raises(ScenarioError, match=r"\*a at line 3"):
+    # Just over the budget with 8 levels of 9 (43 million), and under it with 6 (531 441).
+    f.write_text(billion_laughs(8))
+    with pytest.raises(ScenarioError, match="more than 5,000,000 nodes"):
         load_scenario(f)
-    f.write_text("area: &a {width_m: 1000, height_m: 1000}\n")  # an anchor alone is fine
-    assert load_scenario(f).width_m == 1000.0
+    f.write_text(billion_laughs(6).replace("a:", "x-a:", 1))
+    with pytest.raises(ScenarioError, match="unknown key"):  # parsed, then validated
+        load_scenario(f)
+
+
+def test_repeated_values_as_pyyaml_writes_them_load(tmp_path: Path) -> None:
+    doc = {"area": {"width_m": 1000, "height_m": 1000}, "gds": {"positions": [[400, 400]] * 3}}
+    text = yaml.safe_dump(doc)
+    assert "*id001" in text  # PyYAML writes repeated lists as aliases
+    f = tmp_path / "repeat.yaml"
+    f.write_text(text)
+    assert load_scenario(f).gd_xy_m.tolist() == [[400.0, 400.0]] * 3  # type: ignore[union-attr]
 
 
 def test_scenario_file_size_is_capped(tmp_path: Path) -> None:
