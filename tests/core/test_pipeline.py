@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import pickle
 
@@ -14,6 +13,7 @@ from hypothesis import strategies as st
 from hybridnet_core.assignment.hungarian import assign_tdccs
 from hybridnet_core.errors import ScenarioError
 from hybridnet_core.pipeline import default_jobs, run_plan
+from hybridnet_core.report.strict_json import dumps as strict_dumps
 from hybridnet_core.worker import Worker, serial_ahead, serial_map
 
 
@@ -191,10 +191,11 @@ def test_sparse_plans_serve_or_report_every_tdcc(doc: dict) -> None:
     except ScenarioError as err:
         # No TDCC can be reached by any UAV, or the fleet cannot serve them all within
         # E_max (45) (e.g. one UAV, two TDCCs each reachable only alone): reported, exit 2.
-        assert err.field in ("gds", "params.fleet_size"), err
+        fields = ("params.e_max_j", "params.uav_ceiling_m", "params.fleet_size")
+        assert err.field in fields, err
         return
     out = plan_document(run.net, run.flown, comparison=run.comparison, baselines=run.baselines)
-    json.dumps(out)
+    strict_dumps(out)  # no NaN or Infinity in any plan document
     tdccs = set(run.d2d.election.tdccs.tolist())
     unreachable = set(run.net.unreachable)
     plan = run.net.plan
