@@ -201,3 +201,36 @@ def test_too_many_gds_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert main(["plan", "--scenario", str(f)]) == 2
     err = capsys.readouterr().err
     assert "gds.count: at most 200000 GDs" in err and "(got 1000000000)" in err
+
+
+def _real_window(shared: Path) -> dict:
+    tif = shared / "srtm_bigtujunga30m_utm11.tif"
+    if not tif.is_file():
+        pytest.skip(f"real terrain data not found at {tif}")
+    return {
+        "seed": 1,
+        "area": {"width_m": 3000, "height_m": 3000},
+        "terrain": {"source": "geotiff", "path": str(tif), "x0_m": 12000, "y0_m": 6000},
+        "gds": {"count": 200},
+        "eoc": {"x_m": 0, "y_m": 0},
+    }
+
+
+@pytest.mark.parametrize("which", ["default", "real DEM window"])
+def test_plan_document_is_strict_and_its_ee_is_min_max_49(
+    which: str, tmp_path: Path, request: pytest.FixtureRequest
+) -> None:
+    """The built-in scenario and a 3 km SRTM window: strict JSON, (49) by hand on the front."""
+    args = ["plan", "--json", str(tmp_path / "plan.json"), "--jobs", "1"]
+    if which != "default":
+        shared = request.getfixturevalue("shared_data")  # skips without ../shared/data
+        args += ["--scenario", str(write(tmp_path, _real_window(shared)))]
+    assert main(args) == 0
+    doc = loads_strict((tmp_path / "plan.json").read_text())
+    want = min_max_ee(doc["pareto_front"], doc["config"]["gamma"])
+    assert [q["ee"] for q in doc["pareto_front"]] == pytest.approx(want)
+    best = max((w for w in want if w is not None), default=None)
+    assert doc["ee"] == pytest.approx(best)
+    chosen = [q for q in doc["pareto_front"] if q["ee"] == doc["ee"]]
+    assert chosen and chosen[0]["num_uavs"] == doc["config"]["num_uavs"]
+    assert doc["benchmarks"]["proposed"]["complete"]
