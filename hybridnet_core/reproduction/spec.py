@@ -16,7 +16,7 @@ DEM_WINDOWS: dict[str, tuple[str, float, float]] = {
     "HydroSHEDS Fort Worth (gentle)": ("hydrosheds_fortworth_3s_wgs84.tif", 12000.0, 12000.0),
 }
 DEM_WINDOW_N = 200
-DEFAULT_DEM_DIR = Path(__file__).resolve().parents[2] / "shared" / "data"
+DEFAULT_DEM_DIR = Path(__file__).resolve().parents[3] / "shared" / "data"
 SCHEMES: tuple[str, ...] = ("only_d2d", "static_d2v", "dynamic_d2v", "hybrid_relay")
 SCHEMES_WITH_OURS: tuple[str, ...] = ("ours", *SCHEMES)
 CP_SCHEMES: tuple[str, ...] = (

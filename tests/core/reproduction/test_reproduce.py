@@ -105,3 +105,14 @@ def test_cli_parser_and_argument_checks(tmp_path: Path) -> None:
         ns = argparse.Namespace(**{"runs": 1, "jobs": 1, "out": str(tmp_path), **bad})
         with pytest.raises(ScenarioError):
             run(ns)
+
+
+def test_dem_windows_are_read_beside_the_repository() -> None:
+    from hybridnet_core.reproduction.spec import DEFAULT_DEM_DIR, DEM_WINDOWS
+
+    # ../shared/data from the repository root, where tests/conftest.py finds it too.
+    assert DEFAULT_DEM_DIR == Path(__file__).resolve().parents[3].parent / "shared" / "data"
+    assert {f for f, _, _ in DEM_WINDOWS.values()} == {
+        "srtm_bigtujunga30m_utm11.tif",
+        "hydrosheds_fortworth_3s_wgs84.tif",
+    }
