@@ -382,7 +382,7 @@ def run_worker(
         text = st.run("dumps", json.dumps, out_doc)
         out["num_uavs"] = int(out_doc["config"]["num_uavs"])
         out["ert_s"] = float(out_doc["ert_s"])
-        out["ee"] = float(out_doc["ee"])
+        out["ee"] = out_doc["ee"]  # null where (49) is unbounded
         out["json_mb"] = len(text) / 1e6
         out["total_s"] = sum(st.times.values())
     except _Deadline:
@@ -460,7 +460,7 @@ def pipeline_worker(
         out["pipeline_s"] = elapsed
         out["num_uavs"] = int(plan["config"]["num_uavs"])
         out["ert_s"] = float(plan["ert_s"])
-        out["ee"] = float(plan["ee"])
+        out["ee"] = plan["ee"]  # null where (49) is unbounded
         out["json_mb"] = len(text) / 1e6
         log(f"{label}: {elapsed:.2f} s")
     out["peak_rss_mb"] = peak_rss_mb()

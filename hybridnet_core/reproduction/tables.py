@@ -29,8 +29,11 @@ _WHY_Q = (
 _WHY_GAIN = (
     "Like for like: the same task (every GD's data at the EOC within E_max) and one min-max "
     "N(.) over our front and the complete schemes (docs/model.md, EE with one common "
-    "reference); a run counts only where both are complete, the count says in how many. "
-    "Benchmarks are our definitions (docs/model.md); an incomplete scheme gets no EE."
+    "reference); a run counts only where both are complete with a finite EE. n/a: no such "
+    "run. The scheme table below says in how many runs each scheme was complete; a complete "
+    "Only D2D takes seconds and joules against a UAV plan's minutes and hundreds of "
+    "kilojoules, so it is the reference's ideal point, its EE is unbounded and no gain "
+    "exists. Benchmarks are our definitions (docs/model.md)."
 )
 
 ROWS: tuple[Row, ...] = (
