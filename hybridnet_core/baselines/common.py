@@ -19,6 +19,7 @@ import numpy as np
 from hybridnet_core.configuration.efficiency import energy_efficiency
 from hybridnet_core.configuration.fleet import route_motion
 from hybridnet_core.d2d_network import D2DNetwork
+from hybridnet_core.d2v_network import eoc_position
 from hybridnet_core.params import Params
 from hybridnet_core.planning.clearance import draw_clearance_m, lift_path_over_terrain
 from hybridnet_core.planning.waypoints import UavRoute, link_budget_db, route_roles
@@ -125,6 +126,18 @@ class BaselineContext:
     num_uavs: int
     clearance_m: np.ndarray
     seed: int
+
+    @classmethod
+    def of(cls, d2d: D2DNetwork, num_uavs: int) -> BaselineContext:
+        """The schemes' context on an established D2D network with ``num_uavs`` UAVs."""
+        return cls(
+            d2d=d2d,
+            models=UavModels.from_params(d2d.world.scenario.params),
+            eoc_xyz=eoc_position(d2d),
+            num_uavs=num_uavs,
+            clearance_m=fleet_clearance_m(d2d),
+            seed=d2d.world.scenario.seed,
+        )
 
     @property
     def params(self) -> Params:

@@ -15,30 +15,21 @@ from hybridnet_core.baselines import (
     evaluate_baselines,
     ours_result,
 )
-from hybridnet_core.baselines.common import fleet_clearance_m, grow_fleet
+from hybridnet_core.baselines.common import grow_fleet
 from hybridnet_core.baselines.hybrid_relay import relay_schedule
 from hybridnet_core.baselines.only_d2d import store_and_forward
 from hybridnet_core.baselines.static_d2v import grid_stations
 from hybridnet_core.d2d_network import establish_d2d_network
-from hybridnet_core.d2v_network import D2VNetwork, eoc_position, establish_d2v_network
+from hybridnet_core.d2v_network import D2VNetwork, establish_d2v_network
 from hybridnet_core.params import SPEED_OF_LIGHT_M_S
 from hybridnet_core.planning.motion import available_acceleration
 from hybridnet_core.scenario import load_scenario, parse_scenario
-from hybridnet_core.uav_models import UavModels
 from hybridnet_core.world import build_world
 
 
 def _context(doc: dict, num_uavs: int) -> BaselineContext:
     scenario = parse_scenario(doc, base_dir=None, source="test")
-    d2d = establish_d2d_network(build_world(scenario))
-    return BaselineContext(
-        d2d=d2d,
-        models=UavModels.from_params(scenario.params),
-        eoc_xyz=eoc_position(d2d),
-        num_uavs=num_uavs,
-        clearance_m=fleet_clearance_m(d2d),
-        seed=scenario.seed,
-    )
+    return BaselineContext.of(establish_d2d_network(build_world(scenario)), num_uavs)
 
 
 # --- Only D2D ------------------------------------------------------------------------------

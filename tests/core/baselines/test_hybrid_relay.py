@@ -5,11 +5,8 @@ import math
 import pytest
 
 from hybridnet_core.baselines import BaselineContext, hybrid_relay
-from hybridnet_core.baselines.common import fleet_clearance_m
 from hybridnet_core.d2d_network import establish_d2d_network
-from hybridnet_core.d2v_network import eoc_position
 from hybridnet_core.scenario import parse_scenario
-from hybridnet_core.uav_models import UavModels
 from hybridnet_core.world import build_world
 
 
@@ -22,15 +19,7 @@ def context(params: dict, num_uavs: int) -> BaselineContext:
         "params": params,
     }
     scenario = parse_scenario(doc, base_dir=None, source="test")
-    d2d = establish_d2d_network(build_world(scenario))
-    return BaselineContext(
-        d2d=d2d,
-        models=UavModels.from_params(scenario.params),
-        eoc_xyz=eoc_position(d2d),
-        num_uavs=num_uavs,
-        clearance_m=fleet_clearance_m(d2d),
-        seed=scenario.seed,
-    )
+    return BaselineContext.of(establish_d2d_network(build_world(scenario)), num_uavs)
 
 
 def test_a_one_uav_fleet_cannot_run_the_scheme() -> None:

@@ -4,11 +4,8 @@ import numpy as np
 import pytest
 
 from hybridnet_core.baselines import BaselineContext, only_d2d
-from hybridnet_core.baselines.common import fleet_clearance_m
 from hybridnet_core.d2d_network import establish_d2d_network
-from hybridnet_core.d2v_network import eoc_position
 from hybridnet_core.scenario import parse_scenario
-from hybridnet_core.uav_models import UavModels
 from hybridnet_core.world import build_world
 
 
@@ -20,15 +17,7 @@ def context(gds: list[list[float]], eoc: tuple[float, float]) -> BaselineContext
         "eoc": {"x_m": eoc[0], "y_m": eoc[1]},
     }
     scenario = parse_scenario(doc, base_dir=None, source="test")
-    d2d = establish_d2d_network(build_world(scenario))
-    return BaselineContext(
-        d2d=d2d,
-        models=UavModels.from_params(scenario.params),
-        eoc_xyz=eoc_position(d2d),
-        num_uavs=1,
-        clearance_m=fleet_clearance_m(d2d),
-        seed=scenario.seed,
-    )
+    return BaselineContext.of(establish_d2d_network(build_world(scenario)), 1)
 
 
 def test_one_gd_whose_eoc_link_is_pruned_is_unserved() -> None:
