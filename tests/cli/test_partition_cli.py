@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from hybridnet_core.cli.main import main
+from hybridnet_core.report.strict_json import loads_strict
 
 
 def write(tmp_path: Path, doc: dict) -> Path:
@@ -73,3 +74,19 @@ def test_console_script_runs_in_a_fresh_process(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2
     assert "params.c_max" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_partition_on_stdout_is_one_strict_json_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Without --json the document goes to stdout, strict (no NaN / Infinity), one line."""
+    f = write(tmp_path, {"seed": 3, "gds": {"count": 30}})
+    assert main(["partition", "--scenario", str(f)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1
+    doc = loads_strict(out)
+    assert doc["schema"] == "hybridnet.partition/1" and doc["stopped"] in (
+        "tolerance",
+        "cycle",
+        "iteration_limit",
+    )

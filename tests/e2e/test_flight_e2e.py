@@ -9,7 +9,6 @@
 
 from __future__ import annotations
 
-import json
 import signal
 import subprocess
 import time
@@ -23,6 +22,7 @@ from e2e_support import BIN, Proc, env, wait_for
 from hybridnet_core.flight_report import flown_clearance_m
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.planning.clearance import fleet_clearance_m
+from hybridnet_core.report.strict_json import loads_strict
 from hybridnet_core.stages import scenario_world
 from hybridnet_nodes.launch_sim import sim_fleet_argv
 from hybridnet_nodes.mavlink.adapter import free_loopback_port_block
@@ -104,7 +104,7 @@ def test_main_command_flies_every_mission(tmp_path: Path) -> None:
         env=env(), capture_output=True, text=True, timeout=240,
     )  # fmt: skip
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    report = json.loads((out_dir / "flight_report.json").read_text())
+    report = loads_strict((out_dir / "flight_report.json").read_text())  # strict JSON
     assert report["complete"] and report["uavs"]
     assert all(u["state"] == "complete" and not u["over_e_max"] for u in report["uavs"])
     # Every served TDCC is on exactly one UAV of the report.
@@ -196,7 +196,7 @@ def test_lost_uav_is_replanned_onto_the_other(tmp_path: Path) -> None:
     assert lost_after < 2.0 + 2.0, lost_after
     assert "UAV 0: mission updated in flight" in bridge_log, bridge_log[-3000:]
     assert code == 1  # not every mission completed: UAV 1 was lost
-    report = json.loads((out_dir / "flight_report.json").read_text())
+    report = loads_strict((out_dir / "flight_report.json").read_text())  # strict JSON
     by_uav = {u["uav"]: u for u in report["uavs"]}
     assert by_uav[1]["state"] == "lost" and by_uav[0]["state"] == "complete"
     assert by_uav[1]["tdccs"] == []  # the final assignment: every TDCC on UAV 0
