@@ -82,9 +82,15 @@ def check_flight(u: dict, track: np.ndarray, scenario: Path) -> None:
     assert flown["energy_j"] == pytest.approx(planned["energy_j"], rel=0.15)
     # Every position item reached (an upload in flight restarts the vehicle's list of
     # reached items at the item it was flying to).
-    first = min(u["reached"]) if int(u["mission"]["updates"]) else 0
+    updated = int(u["mission"]["updates"]) > 0
+    first = min(u["reached"]) if updated else 0
     assert set(range(first, u["items"] - 1)) <= set(u["reached"]), u["reached"]
-    for k, w in enumerate(np.array(u["planned_xyz"])):
+    # An updated route is the new plan from the EOC; the vehicle resumes it from where it
+    # was, flying to its unserved hover points over legs of its own (planning/resume.py),
+    # so the plan's transit points before the resume are not flown, its hover points are.
+    points = np.array(u["hover_xyz"] if updated else u["planned_xyz"])
+    assert points.shape[0] > 0
+    for k, w in enumerate(points):
         gap = float(np.min(np.linalg.norm(track - w, axis=1)))
         assert gap < WAYPOINT_TOLERANCE_M, (u["uav"], k, gap)
     clearance = flown_clearance_m(track, world.terrain, world.scenario.eoc_xy_m)
@@ -201,7 +207,7 @@ def test_lost_uav_is_replanned_onto_the_other(tmp_path: Path) -> None:
     assert by_uav[1]["state"] == "lost" and by_uav[0]["state"] == "complete"
     assert by_uav[1]["tdccs"] == []  # the final assignment: every TDCC on UAV 0
     assert len(by_uav[0]["tdccs"]) == len(set(by_uav[0]["tdccs"])) > 0
-    # UAV 0 flew over every waypoint of its updated route, UAV 1's TDCCs' hover points too.
+    # UAV 0 flew over every hover point of its updated route, UAV 1's TDCCs' ones too.
     check_flight(by_uav[0], flown_track(tmp_path / "uav0.npz", scenario), scenario)
     assert int(by_uav[0]["mission"]["updates"]) >= 1
     # Serving both UAVs' TDCCs may cost UAV 0 more than one battery: the report says so.
