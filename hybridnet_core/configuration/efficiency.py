@@ -73,14 +73,15 @@ def energy_efficiency(
     ec = np.asarray(ec_j, dtype=float)
     n_ert = normalise(ert, ert if reference_ert_s is None else reference_ert_s)
     n_ec = normalise(ec, ec if reference_ec_j is None else reference_ec_j)
-    weighted = gamma * n_ert + (1.0 - gamma) * n_ec
-    with np.errstate(divide="ignore"):
-        return np.where(weighted > 0.0, 1.0 / np.maximum(weighted, 1e-300), math.inf)
+    weighted = np.asarray(gamma * n_ert + (1.0 - gamma) * n_ec, dtype=float)
+    return np.divide(1.0, weighted, out=np.full_like(weighted, math.inf), where=weighted > 0.0)
 
 
-def finite_or_none(value: float) -> float | None:
-    """A float for JSON: the value, or ``None`` where it is not finite (give the reason)."""
-    return float(value) if math.isfinite(value) else None
+def best_ee_by_gamma(
+    ert_s: ArrayLike, ec_j: ArrayLike, gammas: tuple[float, ...] = GAMMAS
+) -> list[float]:
+    """Fig. 8(d): the largest EE (49) over one front for each priority weight Gamma."""
+    return [float(np.max(energy_efficiency(ert_s, ec_j, gamma=g))) for g in gammas]
 
 
 def non_dominated(objectives: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ matplotlib.use("Agg")  # files only; never needs a display
 import matplotlib.pyplot as plt
 import numpy as np
 
-from hybridnet_core.configuration.efficiency import GAMMAS, energy_efficiency
+from hybridnet_core.configuration.efficiency import GAMMAS, best_ee_by_gamma
 from hybridnet_core.d2v_network import D2VNetwork
 from hybridnet_core.report.plan_json import oc_uv_times_s
 from hybridnet_core.simulation import FlownRoute
@@ -155,17 +155,12 @@ def _pareto(net: D2VNetwork, path: Path) -> Path:
     return _save(fig, path)
 
 
-def ee_by_gamma(net: D2VNetwork, gammas: tuple[float, ...] = GAMMAS) -> list[float]:
-    """The maximum EE (49) over the same front for each priority weight Gamma."""
-    front = net.configuration.front
-    ert = np.array([q.ert_s for q in front])
-    ec = np.array([q.ec_j for q in front])
-    return [float(energy_efficiency(ert, ec, gamma=g).max()) for g in gammas]
-
-
 def _ee_gamma(net: D2VNetwork, path: Path) -> Path:
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(GAMMAS, ee_by_gamma(net), "o-")
+    front = net.configuration.front
+    best = best_ee_by_gamma([q.ert_s for q in front], [q.ec_j for q in front])
+    # An unbounded EE (a one-point front) has no height on the axis: not drawn.
+    ax.plot(GAMMAS, [v if np.isfinite(v) else np.nan for v in best], "o-")
     ax.set(xlabel="priority weight Gamma", ylabel="max EE (49)", title="Fig. 8(d): EE vs Gamma")
     ax.grid(alpha=0.3)
     return _save(fig, path)

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from hybridnet_core.configuration.efficiency import GAMMAS
+from hybridnet_core.configuration.efficiency import GAMMAS, best_ee_by_gamma
 from hybridnet_core.reproduction.spec import RunSpec, run_scenario
 
 
@@ -17,12 +17,6 @@ def _f(value: Any) -> float | None:
     """A JSON-safe float: None for NaN/inf (JSON has neither)."""
     v = float(value)
     return v if math.isfinite(v) else None
-
-
-def _front_ee_by_gamma(ert: np.ndarray, ec: np.ndarray) -> dict[str, float]:
-    from hybridnet_core.configuration.efficiency import energy_efficiency
-
-    return {f"{g:.2f}": float(np.max(energy_efficiency(ert, ec, gamma=g))) for g in GAMMAS}
 
 
 def flight_times_s(net: Any) -> tuple[float, float]:
@@ -123,7 +117,7 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     front = net.configuration.front
     f_ert = np.array([q.ert_s for q in front])
     f_ec = np.array([q.ec_j for q in front])
-    ee_gamma = _front_ee_by_gamma(f_ert, f_ec)
+    ee_gamma = dict(zip((f"{g:.2f}" for g in GAMMAS), best_ee_by_gamma(f_ert, f_ec), strict=True))
     results = {"ours": ours_result(net), **evaluate_baselines(net)}
     ee = common_reference_ee(results, p.ee_gamma, [(q.ert_s, q.ec_j) for q in front])
     metrics.update(
