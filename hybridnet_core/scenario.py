@@ -27,8 +27,6 @@ MAX_SEED = 2**63 - 1
 MAX_GDS = 200_000
 #: Largest scenario file, bytes: 200 000 ``{id, x_m, y_m}`` positions take about 9 MB.
 MAX_SCENARIO_BYTES = 16 * 2**20
-
-
 #: Most YAML nodes a scenario may expand to, aliases counted at every use: 200 000
 #: positions of ``{id, x_m, y_m}`` are about 1.4 million.
 MAX_YAML_NODES = 5_000_000
@@ -150,6 +148,8 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         raise ScenarioError("--scenario", str(p), f"not valid YAML: {exc}") from exc
     except _YamlTooLarge as exc:
         raise ScenarioError("--scenario", str(p), str(exc)) from None
+    except RecursionError:  # PyYAML composes recursively: a hostile file nests thousands deep
+        raise ScenarioError("--scenario", str(p), "YAML nested too deeply") from None
     return parse_scenario(doc, base_dir=p.parent, source=str(p))
 
 

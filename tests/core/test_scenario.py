@@ -181,6 +181,14 @@ def test_yaml_alias_bombs_are_refused_before_expansion(tmp_path: Path) -> None:
         load_scenario(f)
 
 
+def test_deeply_nested_yaml_is_refused_not_a_traceback(tmp_path: Path) -> None:
+    f = tmp_path / "deep.yaml"
+    f.write_text("a: " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ScenarioError, match="nested too deeply") as err:
+        load_scenario(f)
+    assert err.value.field == "--scenario"
+
+
 def test_repeated_values_as_pyyaml_writes_them_load(tmp_path: Path) -> None:
     doc = {"area": {"width_m": 1000, "height_m": 1000}, "gds": {"positions": [[400, 400]] * 3}}
     text = yaml.safe_dump(doc)
