@@ -39,17 +39,34 @@ class MissionCost:
     energy_j: float
 
 
-def planned_mission_cost(waypoints: ArrayLike, hold_s: ArrayLike, models: UavModels) -> MissionCost:
+def planned_mission_cost(
+    waypoints: ArrayLike,
+    hold_s: ArrayLike,
+    models: UavModels,
+    *,
+    home_ground_m: float | None = None,
+) -> MissionCost:
     """Rest-to-rest time (36) plus holds, and energy (14)-(16) + P_hover x holds, of a route.
 
     The hold at the take-off waypoint is not part of a mission (the vehicle takes off when
     started), so ``hold_s[0]`` is not counted.
+
+    With ``home_ground_m`` (the ground height under the first waypoint, the home pad) the
+    cost is that of the mission as flown (``docs/mavlink.md``, "Missions"): the vertical
+    take-off from the pad to waypoint 0 first, and the return to launch last (level to
+    above the pad, then down to it). Without it, the route alone (the planner's t_j).
     """
     wp = np.asarray(waypoints, dtype=float)
     hold = np.asarray(hold_s, dtype=float).copy()
     if wp.shape[0] < 2:
         return MissionCost(0.0, 0.0)
     hold[0] = 0.0
+    if home_ground_m is not None:
+        pad = np.array([wp[0, 0], wp[0, 1], float(home_ground_m)])
+        above = np.array([pad[0], pad[1], wp[-1, 2]])
+        tail = [above] if np.linalg.norm(above - wp[-1]) > 1e-3 else []
+        wp = np.vstack([pad, wp, *tail, pad])
+        hold = np.concatenate([[0.0], hold, np.zeros(len(tail) + 1)])
     profile = path_profiles(wp, models.limits, 0.0)
     moving = profile.total_time_s
     energy = 0.0

@@ -12,13 +12,24 @@ work so that the node's executor never waits on a vehicle. States (the ``state``
 ``flying``
     Armed in auto mode and started; an updated route is spliced on in flight.
 ``complete``
-    Every position item reached and the vehicle landed (disarmed) after RTL.
+    Landed (disarmed, on the ground) after the mission, with evidence that every item
+    was flown (:class:`~hybridnet_core.flight_verdict.FlightEvidence`); the flight report
+    then judges it against the plan.
 ``lost``
-    No HEARTBEAT for ``heartbeat_timeout_s``: its TDCCs go back to the graph (chi_j).
+    Nothing at all from the vehicle for ``heartbeat_timeout_s`` and no HEARTBEAT for
+    ``missed_heartbeats`` periods: its TDCCs go back to the graph (chi_j). A vehicle that
+    is heard again is re-attached (its mission downloaded and checked, then monitored
+    again); its TDCCs stay with the UAVs they went to.
 ``failed``
     The route was refused or a transfer / command failed; the message says why (with
     the MAV_MISSION_RESULT / MAV_RESULT name when the vehicle sent one). A new route
     retries.
+
+A bridge that starts while a vehicle is armed, airborne or has a mission under way
+re-attaches instead of flying anew: it downloads the vehicle's mission, checks it against
+the plan, takes over the evidence the previous process saved (:meth:`VehicleMission.
+snapshot`, the bridge's ``state_file``) and monitors; it re-uploads nothing and never
+re-starts a mission.
 
 An in-flight update keeps the mission's prefix up to the item being flown (every leg is
 rest-to-rest, so the vehicle is next at rest there), then continues with the new route's
@@ -30,23 +41,40 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
 import numpy as np
 
+from hybridnet_core.flight_verdict import FlightEvidence
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.planning.resume import resume_route
-from hybridnet_core.planning.waypoints import ROLE_HOVER
+from hybridnet_core.planning.waypoints import ROLE_HOVER, ROLE_TRANSIT
 from hybridnet_core.terrain.model import Terrain
-from hybridnet_nodes.mavlink.adapter import MavlinkError, MissionItem, mavlink
+from hybridnet_nodes.mavlink.adapter import Command, MavlinkError, MissionItem, mavlink
 from hybridnet_nodes.mavlink.mission_builder import (
     build_mission,
     check_route,
     resequence,
 )
+from hybridnet_nodes.mavlink.vehicle_link import AIRBORNE_STATES
+
+#: A vehicle that lands without evidence for every item gets this long for the evidence
+#: (MISSION_CURRENT streams at 1 Hz) before it is failed, wall seconds.
+LANDING_GRACE_S = 3.0
+#: The period of the vehicle's HEARTBEAT that ``missed_heartbeats`` counts, seconds.
+HEARTBEAT_PERIOD_S = 1.0
+#: Mission states of a vehicle busy with a mission (re-attach instead of a new flight).
+_BUSY_MISSION_STATES = frozenset(
+    {mavlink.MISSION_STATE_ACTIVE, mavlink.MISSION_STATE_PAUSED, mavlink.MISSION_STATE_COMPLETE}
+)
+#: Keys of :meth:`VehicleMission.snapshot`.
+SNAPSHOT_KEYS = (
+    "state", "message", "reached_log", "highest_current", "restarts", "airborne_since_s",
+    "landed_at_s", "time_boot_s", "updates", "upload_s", "lost_s",
+)  # fmt: skip
 
 #: Uploads of one in-flight update before giving up on a vehicle that keeps moving on.
 UPDATE_ATTEMPTS = 3
@@ -94,6 +122,22 @@ class MissionStatus:
     telemetry: Any = None
     #: Planned cost of the mission uploaded last (``mission_cost``), or None.
     planned: Any = None
+    #: Wall seconds the vehicle was declared lost before it was re-attached.
+    lost_s: float = 0.0
+    #: "", or how this process took the flight over ("re-attached at start", ...).
+    attached: str = ""
+
+    def evidence(self) -> FlightEvidence:
+        """What the telemetry shows of the flight (for the verdict)."""
+        tel = self.telemetry
+        return FlightEvidence(
+            items=self.items,
+            reached=tuple(tel.reached_log) if tel is not None else (),
+            highest_current=tel.highest_current if tel is not None else None,
+            restarts=tel.restarts if tel is not None else 0,
+            landed=tel is not None and tel.landed_at_s is not None and not tel.armed,
+            lost_s=self.lost_s,
+        )
 
     @property
     def flight_time_s(self) -> float | None:
@@ -132,11 +176,18 @@ class VehicleMission:
     ceiling_m : float
         Highest altitude, terrain datum.
     heartbeat_timeout_s : float
-        Silence after which the vehicle is lost.
+        Silence (no packet of any kind) after which the vehicle is lost ...
+    missed_heartbeats : int
+        ... provided it also sent no HEARTBEAT for this many periods (1 s).
     on_lost : callable
         ``on_lost(uav)``, called once from :meth:`poll` when the vehicle is declared lost.
     log : callable
         ``log(level, text)``, level ``"info"``, ``"warn"`` or ``"error"``.
+    mission_cost : callable
+        ``mission_cost(points, holds)``: the planned cost of an uploaded mission.
+    saved : mapping
+        A :meth:`snapshot` of an earlier bridge process, taken over if the vehicle turns
+        out to be busy with that flight (else ignored).
     """
 
     def __init__(
@@ -149,10 +200,14 @@ class VehicleMission:
         *,
         ceiling_m: float = float("inf"),
         heartbeat_timeout_s: float = 3.0,
+        missed_heartbeats: int = 3,
         on_lost: Callable[[int], None] | None = None,
         log: Callable[[str, str], None] | None = None,
         mission_cost: Callable[[np.ndarray, np.ndarray], Any] | None = None,
+        saved: Mapping[str, Any] | None = None,
     ) -> None:
+        if missed_heartbeats < 1:
+            raise ValueError(f"missed_heartbeats={missed_heartbeats}: must be >= 1")
         self.uav = uav
         self._link = link
         self._frame = frame
@@ -160,6 +215,7 @@ class VehicleMission:
         self._clearance_m = float(clearance_m)
         self._ceiling_m = float(ceiling_m)
         self._timeout_s = float(heartbeat_timeout_s)
+        self._missed = int(missed_heartbeats)
         self._on_lost = on_lost
         self._mission_cost = mission_cost
         self._planned: Any = None
@@ -174,6 +230,13 @@ class VehicleMission:
         self._upload_s: float | None = None
         self._updates = 0
         self._was_armed = False
+        self._saved = dict(saved) if saved else None
+        self._checked_busy = False  # the first route looked for a flight to take over
+        self._attached = ""
+        self._lost_since: float | None = None
+        self._lost_s = 0.0
+        self._reattach = False  # the worker should re-attach a lost vehicle heard again
+        self._landed_wall: float | None = None
         self._thread = threading.Thread(target=self._work, name=f"uav_{uav}_mission", daemon=True)
 
     # -- called from the node ---------------------------------------------------------
@@ -214,50 +277,115 @@ class VehicleMission:
             updates=self._updates,
             telemetry=tel,
             planned=self._planned,
+            lost_s=self._lost_s,
+            attached=self._attached,
         )
 
-    def poll(self) -> MissionState:
-        """Heartbeat timeout and completion checks; call periodically."""
+    def snapshot(self) -> dict[str, Any]:
+        """What a restarted bridge needs to take this flight over (JSON-able)."""
         tel = self._link.telemetry()
-        age = tel.heartbeat_age_s
-        with self._lock:
-            if self._state in (MissionState.LOST, MissionState.COMPLETE):
+        return {
+            "state": self._state.value,
+            "message": self._message,
+            "reached_log": list(tel.reached_log),
+            "highest_current": tel.highest_current,
+            "restarts": tel.restarts,
+            "airborne_since_s": tel.airborne_since_s,
+            "landed_at_s": tel.landed_at_s,
+            "time_boot_s": tel.time_boot_s,
+            "updates": self._updates,
+            "upload_s": self._upload_s,
+            "lost_s": self._lost_s,
+        }
+
+    def poll(self) -> MissionState:
+        """Link-loss, re-attach and completion checks; call periodically."""
+        tel = self._link.telemetry()
+        lost = False
+        with self._wake:
+            if self._state == MissionState.LOST:
+                fresh = tel.packet_age_s is not None and tel.packet_age_s < self._timeout_s / 2
+                if fresh and not self._reattach:
+                    self._reattach = True  # heard again: the worker checks its mission
+                    self._wake.notify_all()
                 return self._state
-            if age is not None and age > self._timeout_s:
+            if self._state == MissionState.COMPLETE:
+                return self._state
+            if self._silent(tel):
                 self._state = MissionState.LOST
-                self._message = f"no heartbeat for {age:.1f} s (timeout {self._timeout_s:g} s)"
+                self._lost_since = time.monotonic()
+                self._message = (
+                    f"nothing heard for {tel.packet_age_s:.1f} s, no heartbeat for "
+                    f"{tel.heartbeat_age_s or 0.0:.1f} s (timeout {self._timeout_s:g} s, "
+                    f"{self._missed} heartbeats); link quality before: "
+                    + ("-" if tel.link_quality is None else f"{tel.link_quality:.0%}")
+                )
                 lost = True
-            else:
-                lost = False
-                if self._state == MissionState.FLYING:
-                    self._was_armed |= bool(tel.armed)
-                    if self._landed(tel):
-                        self._state = MissionState.COMPLETE
-                        self._message = "every waypoint reached, landed"
+            elif self._state == MissionState.FLYING:
+                self._was_armed |= bool(tel.armed)
+                self._check_landed(tel)
         if lost:
             self._log("warn", f"UAV {self.uav}: lost ({self._message})")
             if self._on_lost is not None:
                 self._on_lost(self.uav)
         return self._state
 
-    def _landed(self, tel: Any) -> bool:
+    def _silent(self, tel: Any) -> bool:
+        """Lost on evidence that survives loss: no packet at all for the timeout, and
+        no HEARTBEAT for ``missed_heartbeats`` periods."""
+        packet, beat = tel.packet_age_s, tel.heartbeat_age_s
+        if packet is None:
+            return False  # never heard: not lost, not yet found (an upload will fail)
+        return packet > self._timeout_s and (
+            beat is None or beat > self._missed * HEARTBEAT_PERIOD_S
+        )
+
+    def _check_landed(self, tel: Any) -> None:
+        """FLYING -> COMPLETE once landed with evidence for every item (lock held)."""
         flight = self._flight
-        if flight is None or not self._was_armed or tel.armed:
-            return False
-        last_position = len(flight.items) - 2  # the item before RTL
-        return last_position in tel.reached
+        landed = tel.landed_at_s is not None and not tel.armed
+        if flight is None or not self._was_armed or not landed:
+            self._landed_wall = None
+            return
+        missing = self.status_evidence(tel, len(flight.items)).missing()
+        if not missing:
+            self._state = MissionState.COMPLETE
+            self._message = "landed; every item flown"
+            return
+        now = time.monotonic()
+        if self._landed_wall is None:
+            self._landed_wall = now
+        elif now - self._landed_wall > LANDING_GRACE_S:
+            self._state = MissionState.FAILED
+            self._message = f"landed without evidence that items {missing} were flown"
+
+    def status_evidence(self, tel: Any, items: int) -> FlightEvidence:
+        return FlightEvidence(
+            items=items,
+            reached=tuple(tel.reached_log),
+            highest_current=tel.highest_current,
+            restarts=tel.restarts,
+            landed=tel.landed_at_s is not None and not tel.armed,
+            lost_s=self._lost_s,
+        )
 
     # -- worker -----------------------------------------------------------------------
 
     def _work(self) -> None:
         while True:
             with self._wake:
-                while self._pending is None and not self._stop:
+                while self._pending is None and not self._reattach and not self._stop:
                     self._wake.wait()
                 if self._stop:
                     return
-                route, self._pending = self._pending, None
+                if self._reattach:
+                    route = None
+                else:
+                    route, self._pending = self._pending, None
                 state = self._state
+            if route is None:
+                self._reattach_lost()
+                continue
             if state in (MissionState.LOST, MissionState.COMPLETE) or route.empty:
                 continue  # nothing to fly, or nothing it can fly any more
             try:
@@ -290,6 +418,15 @@ class VehicleMission:
         self._upload_s = time.monotonic() - t0
 
     def _fly(self, route: Route) -> None:
+        plan = build_mission(
+            route.waypoints, route.hold_s, self._frame, self._terrain, field=f"uav_{self.uav}"
+        )
+        points = np.vstack([route.waypoints, np.full((1, 3), np.nan)])
+        flight = _Flight(items=plan.items, points=points, roles=(*route.roles, ""))
+        taken = "" if self._checked_busy else self._take_over(route, flight)
+        self._checked_busy = True
+        if taken == "flying":
+            return
         # Fast position and landed-state streams time take-off and landing precisely on
         # the vehicle's clock (the flight report's flown flight time).
         for msg_id in (
@@ -302,20 +439,131 @@ class VehicleMission:
                 self._log(
                     "warn", f"UAV {self.uav}: stream rate of message {msg_id} not set ({exc})"
                 )
-        plan = build_mission(
-            route.waypoints, route.hold_s, self._frame, self._terrain, field=f"uav_{self.uav}"
-        )
-        self._set(MissionState.UPLOADING)
-        self._transfer(plan.items)
-        points = np.vstack([route.waypoints, np.full((1, 3), np.nan)])
-        self._flight = _Flight(items=plan.items, points=points, roles=(*route.roles, ""))
-        self._price(self._flight)
+        if taken != "uploaded":
+            self._link.new_flight()
+            self._set(MissionState.UPLOADING)
+            self._transfer(plan.items)
+            self._flight = flight
+            self._price(flight)
         self._set(MissionState.UPLOADED, f"{len(plan.items)} items verified")
+        # Each of these is skipped when the vehicle's state already shows it (a lost ACK
+        # of an earlier attempt, or another ground station): MISSION_START never twice.
         self._link.set_auto_mode()
         self._link.arm()
         self._link.start_mission(0, len(plan.items) - 1)
         self._set(MissionState.FLYING)
         self._log("info", f"UAV {self.uav}: flying {len(plan.items)} items")
+
+    # -- taking a flight over -----------------------------------------------------------
+
+    def _take_over(self, route: Route, planned: _Flight) -> str:
+        """At this process's first route: take over a flight the vehicle is busy with.
+
+        Returns ``""`` (the vehicle is idle: fly anew), ``"uploaded"`` (the planned
+        mission is on the vehicle, not started) or ``"flying"`` (monitoring it now).
+        """
+        link = self._link
+        if not link.wait_heartbeat(self._timeout_s):
+            return ""  # the upload will say what is wrong
+        deadline = time.monotonic() + 2.0 * HEARTBEAT_PERIOD_S  # MISSION_CURRENT, landed state
+        tel = link.telemetry()
+        while (tel.mission_state is None or tel.landed_state is None) and (
+            time.monotonic() < deadline
+        ):
+            time.sleep(0.05)
+            tel = link.telemetry()
+        busy = (
+            tel.armed
+            or tel.landed_state in AIRBORNE_STATES
+            or tel.mission_state in _BUSY_MISSION_STATES
+        )
+        if not busy:
+            if tel.mission_state == mavlink.MISSION_STATE_NOT_STARTED:
+                items = link.download_mission()
+                if _same_items(items, planned.items):
+                    self._flight = planned
+                    self._price(planned)
+                    self._attached = "re-attached before take-off: mission already uploaded"
+                    self._log("info", f"UAV {self.uav}: {self._attached}")
+                    return "uploaded"
+            return ""
+        items = link.download_mission()
+        if _same_items(items, planned.items):
+            flight, how = planned, "its mission is the plan's"
+        else:
+            flight = self._flight_of(items)
+            how = "its mission differs from the current plan (updated in flight)"
+        saved = self._saved
+        if saved is not None and _same_boot(saved, tel):
+            link.restore_flight(
+                saved.get("reached_log") or [],
+                saved.get("highest_current"),
+                int(saved.get("restarts") or 0),
+                saved.get("airborne_since_s"),
+                saved.get("landed_at_s"),
+            )
+            self._updates = int(saved.get("updates") or 0)
+            self._upload_s = saved.get("upload_s")
+            self._lost_s = float(saved.get("lost_s") or 0.0)
+            how += "; evidence of the earlier bridge taken over"
+        else:
+            how += "; no saved evidence of the earlier part of the flight"
+        self._flight = flight
+        self._price(flight)
+        self._was_armed = True
+        self._attached = f"re-attached in flight: {how}"
+        self._set(MissionState.FLYING, self._attached)
+        self._log("info", f"UAV {self.uav}: {self._attached}, {len(items)} items")
+        if flight is not planned and not _serves(flight, route):
+            self._update_in_flight(route)
+        return "flying"
+
+    def _reattach_lost(self) -> None:
+        """A lost vehicle is heard again: check its mission, then monitor it again."""
+        try:
+            items = self._link.download_mission()
+        except MavlinkError as exc:
+            self._log("warn", f"UAV {self.uav}: heard again, mission not read back ({exc})")
+            with self._wake:
+                self._reattach = False  # poll asks again while it stays heard
+            return
+        with self._wake:
+            self._reattach = False
+            since = self._lost_since or time.monotonic()
+            lost_for = time.monotonic() - since
+            flight = self._flight
+            if flight is None:
+                self._state = MissionState.WAITING
+                self._message = f"heard again after {lost_for:.1f} s lost, before any mission"
+            elif _same_items(items, flight.items):
+                self._lost_s += lost_for
+                self._lost_since = None
+                self._state = MissionState.FLYING
+                self._message = (
+                    f"re-attached after {lost_for:.1f} s lost; its TDCCs stay with the UAVs "
+                    "they were reassigned to"
+                )
+            else:
+                self._state = MissionState.FAILED
+                self._message = (
+                    f"heard again after {lost_for:.1f} s lost, but the mission on the vehicle "
+                    f"({len(items)} items) is not the one uploaded ({len(flight.items)} items)"
+                )
+            text = self._message
+        self._log("warn", f"UAV {self.uav}: {text}")
+
+    def _flight_of(self, items: Sequence[MissionItem]) -> _Flight:
+        """A downloaded mission as a flight: frame points, and hover where there is a hold
+        (the mission builder puts holds on hover points only)."""
+        points = np.full((len(items), 3), np.nan)
+        roles = []
+        for k, item in enumerate(items):
+            if item.command == Command.NAV_RETURN_TO_LAUNCH:
+                roles.append("")
+                continue
+            points[k] = self._frame.from_wgs84(item.lat_deg, item.lon_deg, float(item.z))[0]
+            roles.append(ROLE_HOVER if item.param1 > 0 else ROLE_TRANSIT)
+        return _Flight(items=tuple(items), points=points, roles=tuple(roles))
 
     def _price(self, flight: _Flight) -> None:
         """The planned cost of the mission just uploaded: its positions and holds."""
@@ -381,3 +629,28 @@ class VehicleMission:
             roles=(*old.roles[: r + 1], *rest.roles[1:], ""),
             served_xy=served,
         )
+
+
+def _same_items(got: Sequence[MissionItem], want: Sequence[MissionItem]) -> bool:
+    """The downloaded mission is ``want`` as it goes over the wire."""
+    return len(got) == len(want) and not any(
+        w.on_wire().differences(g) for w, g in zip(want, got, strict=True)
+    )
+
+
+def _serves(flight: _Flight, route: Route, tol_m: float = 1.0) -> bool:
+    """Every hover point of ``route`` is a point of ``flight`` (a spliced mission of it)."""
+    hover = route.waypoints[[r == ROLE_HOVER for r in route.roles], :2]
+    pts = flight.points[np.isfinite(flight.points[:, 0]), :2]
+    if hover.size == 0:
+        return True
+    if pts.size == 0:
+        return False
+    d = np.linalg.norm(hover[:, None, :] - pts[None, :, :], axis=2)
+    return bool(np.all(d.min(axis=1) <= tol_m))
+
+
+def _same_boot(saved: Mapping[str, Any], tel: Any) -> bool:
+    """The saved evidence is of this vehicle's current boot: its clock has not gone back."""
+    then, now = saved.get("time_boot_s"), tel.time_boot_s
+    return then is not None and now is not None and float(now) >= float(then)

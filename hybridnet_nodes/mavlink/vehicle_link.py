@@ -49,6 +49,7 @@ from hybridnet_nodes.mavlink.adapter import (
     mavlink,
     result_name,
 )
+from hybridnet_nodes.mavlink.link_monitor import LinkQuality, MissionProgress
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +66,7 @@ PROTOCOL_TYPES = frozenset(
     }
 )
 #: EXTENDED_SYS_STATE.landed_state values of a vehicle off the ground.
-_AIRBORNE_STATES = frozenset(
+AIRBORNE_STATES = frozenset(
     {
         mavlink.MAV_LANDED_STATE_TAKEOFF,
         mavlink.MAV_LANDED_STATE_IN_AIR,
@@ -167,6 +168,27 @@ class Telemetry:
         Packets from another system, and protocol messages addressed to another one.
     malformed
         Bad CRC, bad prefix, unknown message id or truncated packets.
+    packet_age_s
+        Wall seconds since any packet of the vehicle arrived (liveness that survives the
+        loss of a few heartbeats), None if never.
+    link_quality
+        Fraction of the vehicle's recent packets that arrived (from their sequence
+        numbers, :class:`~hybridnet_nodes.mavlink.link_monitor.LinkQuality`).
+    lost_packets, duplicates, late
+        Packets of the vehicle missing from its sequence numbers; duplicated datagrams
+        (dropped); reordered packets (not used for state).
+    signing_rejected
+        Packets dropped by the signing check (unsigned, bad signature or replayed).
+    mission_state
+        MISSION_CURRENT.mission_state (``MISSION_STATE``), None until received.
+    reached_log
+        Every MISSION_ITEM_REACHED of the flight, repeats included (not cleared by an
+        upload; :meth:`VehicleLink.new_flight` clears it).
+    highest_current, restarts
+        The highest current item while a mission was active, and the times the current
+        item moved back without this ground station setting it.
+    landed_state
+        EXTENDED_SYS_STATE.landed_state, None until received.
     """
 
     heartbeat_age_s: float | None = None
@@ -190,6 +212,17 @@ class Telemetry:
     landed_at_s: float | None = None
     ignored_foreign: int = 0
     malformed: int = 0
+    packet_age_s: float | None = None
+    link_quality: float | None = None
+    lost_packets: int = 0
+    duplicates: int = 0
+    late: int = 0
+    signing_rejected: int = 0
+    mission_state: int | None = None
+    reached_log: tuple[int, ...] = ()
+    highest_current: int | None = None
+    restarts: int = 0
+    landed_state: int | None = None
 
 
 class VehicleLink:
@@ -217,6 +250,10 @@ class VehicleLink:
     on_reached
         Called from the receive thread with each new MISSION_ITEM_REACHED seq; keep it
         short (it delays the reading of the link).
+    signer
+        A :class:`~hybridnet_nodes.mavlink.signing.LinkSigner` with the vehicle's key:
+        outgoing packets are signed and incoming ones it does not accept are dropped
+        (``signing_rejected``). None: no signing (only where the peer cannot sign).
 
     Notes
     -----
@@ -237,6 +274,7 @@ class VehicleLink:
         retries: int = 5,
         heartbeat_period_s: float = 1.0,
         on_reached: Callable[[int], None] | None = None,
+        signer: Any = None,
     ) -> None:
         if not 1 <= target_system <= 255:
             raise ValueError(f"target_system={target_system}: must be in 1..255")
@@ -252,6 +290,7 @@ class VehicleLink:
         self.retries = retries
         self.heartbeat_period_s = heartbeat_period_s
         self.on_reached = on_reached
+        self.signer = signer
 
         self._conn: Any = None
         self._thread: threading.Thread | None = None
@@ -265,6 +304,10 @@ class VehicleLink:
         self._reached_set: set[int] = set()
         self._have_battery_status = False
         self._mission_current_count = 0  # MISSION_CURRENT messages seen (set_current)
+        self._last_packet: float | None = None
+        self._quality = LinkQuality()
+        self._progress = MissionProgress()
+        self._signing_rejected = 0
         #: Counters of the last upload / download (requests, resends, ...), for benchmarks.
         self.last_upload_stats: dict[str, int] = {}
         self.last_download_stats: dict[str, int] = {}
@@ -279,6 +322,8 @@ class VehicleLink:
             return
         self._conn = connect(self.url, self.source_system, self.source_component)
         self._conn.mav.robust_parsing = True
+        if self.signer is not None:
+            self.signer.attach(self._conn.mav)
         self._stop.clear()
         self._send_heartbeat()  # a udpout link must speak first to be answered
         self._thread = threading.Thread(
@@ -307,11 +352,50 @@ class VehicleLink:
     # ------------------------------------------------------------------ telemetry
 
     def telemetry(self) -> Telemetry:
-        """The current snapshot (``heartbeat_age_s`` computed now)."""
+        """The current snapshot (``heartbeat_age_s`` and the link evidence computed now)."""
         with self._cond:
-            tel, last = self._tel, self._last_heartbeat
-        age = None if last is None else time.monotonic() - last
-        return _replace(tel, heartbeat_age_s=age)
+            tel, last, packet = self._tel, self._last_heartbeat, self._last_packet
+            q, p = self._quality, self._progress
+            now = time.monotonic()
+            return _replace(
+                tel,
+                heartbeat_age_s=None if last is None else now - last,
+                packet_age_s=None if packet is None else now - packet,
+                link_quality=q.quality,
+                lost_packets=q.lost,
+                duplicates=q.duplicates,
+                late=q.late,
+                signing_rejected=self._signing_rejected,
+                reached_log=tuple(p.reached),
+                highest_current=p.highest_current,
+                restarts=p.restarts,
+            )
+
+    def restore_flight(
+        self,
+        reached: Sequence[int],
+        highest_current: int | None,
+        restarts: int,
+        airborne_since_s: float | None,
+        landed_at_s: float | None,
+    ) -> None:
+        """Take over the evidence of a flight that an earlier ground-station process saw
+        (``airborne_since_s`` / ``landed_at_s`` on the vehicle's clock)."""
+        with self._cond:
+            self._progress.restore(list(reached), highest_current, restarts)
+            tel = self._tel
+            if airborne_since_s is not None:
+                tel = _replace(tel, airborne_since_s=airborne_since_s)
+                if landed_at_s is not None:
+                    tel = _replace(tel, landed_at_s=landed_at_s)
+            self._reached_set.update(reached)
+            self._tel = _replace(tel, reached=tuple(dict.fromkeys([*reached, *tel.reached])))
+
+    def new_flight(self) -> None:
+        """Forget the evidence of an earlier flight (before a first upload and take-off)."""
+        with self._cond:
+            self._progress.reset()
+            self._tel = _replace(self._tel, airborne_since_s=None, landed_at_s=None)
 
     def wait_heartbeat(self, timeout_s: float) -> bool:
         """Wait until a HEARTBEAT of the vehicle has been received (at any time)."""
@@ -594,6 +678,8 @@ class VehicleLink:
         msg = mavlink.MAVLink_mission_set_current_message(ts, tc, seq)
         with self._op_lock:
             self._require_started()
+            with self._cond:
+                self._progress.expect_current(seq)  # a jump we asked for is no restart
             for _ in range(self.retries + 1):
                 with self._cond:
                     seen = self._mission_current_count
@@ -614,12 +700,19 @@ class VehicleLink:
     # ------------------------------------------------------------------ commands
 
     def command_long(
-        self, command: int, *params: float, retries: int | None = None
+        self,
+        command: int,
+        *params: float,
+        retries: int | None = None,
+        done: Callable[[Telemetry], bool] | None = None,
     ) -> CommandResult:
         """Send ``COMMAND_LONG`` and wait for its ``COMMAND_ACK``.
 
         On a timeout the command is re-sent with ``confirmation`` + 1 (the command
-        protocol's rule); ``IN_PROGRESS`` keeps waiting without re-sending.
+        protocol's rule); ``IN_PROGRESS`` keeps waiting without re-sending. With
+        ``done``, the vehicle's state decides first: a command whose effect the
+        telemetry already shows is not sent (or not re-sent after a lost ACK), so that
+        ARM, a mode change or MISSION_START is never executed twice.
 
         Parameters
         ----------
@@ -629,11 +722,14 @@ class VehicleLink:
             param1..param7 (missing ones are 0).
         retries
             Re-sends after a timeout; ``self.retries`` when None.
+        done
+            ``done(telemetry)`` is True once the command's effect shows in the vehicle's
+            state (armed, in auto mode, flying the mission).
 
         Returns
         -------
         CommandResult
-            Always ``ACCEPTED`` (anything else raises).
+            Always ``ACCEPTED`` (anything else raises); also when ``done`` confirmed it.
 
         Raises
         ------
@@ -650,12 +746,18 @@ class VehicleLink:
         with self._op_lock:
             self._require_started()
             self._drain()
+            if done is not None and done(self.telemetry()):
+                return CommandResult.ACCEPTED  # already in effect: sending it is a repeat
             confirmation = 0
             self._send(mavlink.MAVLink_command_long_message(ts, tc, command, confirmation, *p))
             deadline = time.monotonic() + self.timeout_s
             while True:
                 msg = self._get(deadline)
                 if msg is None:
+                    if done is not None and done(self.telemetry()):
+                        # the ACK was lost, not the command: the state shows its effect
+                        log.info("%s to system %d: confirmed by the vehicle's state", name, ts)
+                        return CommandResult.ACCEPTED
                     if confirmation >= retries:
                         raise MavlinkError(
                             f"{name} to system {ts}: no COMMAND_ACK after {retries} retries"
@@ -684,8 +786,8 @@ class VehicleLink:
                 )
 
     def arm(self) -> None:
-        """``MAV_CMD_COMPONENT_ARM_DISARM`` param1 = 1."""
-        self.command_long(Command.COMPONENT_ARM_DISARM, 1.0)
+        """``MAV_CMD_COMPONENT_ARM_DISARM`` param1 = 1, unless HEARTBEAT says armed."""
+        self.command_long(Command.COMPONENT_ARM_DISARM, 1.0, done=lambda t: t.armed)
 
     def disarm(self) -> None:
         """``MAV_CMD_COMPONENT_ARM_DISARM`` param1 = 0."""
@@ -694,14 +796,21 @@ class VehicleLink:
     def set_auto_mode(self) -> None:
         """``MAV_CMD_DO_SET_MODE`` with the standard base mode MAV_MODE_AUTO_ARMED or
         MAV_MODE_AUTO_DISARMED, per the armed state last reported (no custom modes: the
-        simulated vehicles are MAV_AUTOPILOT_GENERIC)."""
+        simulated vehicles are MAV_AUTOPILOT_GENERIC); not sent when HEARTBEAT already
+        says auto."""
         armed = self.telemetry().armed
         mode = mavlink.MAV_MODE_AUTO_ARMED if armed else mavlink.MAV_MODE_AUTO_DISARMED
-        self.command_long(Command.DO_SET_MODE, float(mode))
+        self.command_long(Command.DO_SET_MODE, float(mode), done=lambda t: t.auto)
 
     def start_mission(self, first: int = 0, last: int = 0) -> None:
-        """``MAV_CMD_MISSION_START`` from item ``first`` to ``last`` (0, 0: all)."""
-        self.command_long(Command.MISSION_START, float(first), float(last))
+        """``MAV_CMD_MISSION_START`` from item ``first`` to ``last`` (0, 0: all).
+
+        Never sent to a vehicle already flying a mission (:func:`mission_in_progress`):
+        after a lost ACK a second MISSION_START would restart it from ``first``.
+        """
+        self.command_long(
+            Command.MISSION_START, float(first), float(last), done=mission_in_progress
+        )
 
     def set_message_interval(self, message_id: int, interval_s: float) -> None:
         """MAV_CMD_SET_MESSAGE_INTERVAL: stream ``message_id`` every ``interval_s`` seconds."""
@@ -832,11 +941,29 @@ class VehicleLink:
                         self._tel = _replace(self._tel, malformed=self._tel.malformed + bad)
                 for msg in msgs:
                     try:
-                        self._dispatch(msg)
+                        use, late = self._admit(msg)
+                        if use:
+                            self._dispatch(msg, late)
                     except Exception:  # a bad field must not kill the link
                         log.exception("dispatching %s", msg.get_type())
 
-    def _dispatch(self, msg: Any) -> None:
+    def _admit(self, msg: Any) -> tuple[bool, bool]:
+        """Signing, then duplicates and order of the vehicle's packets: (use it, late)."""
+        if self.signer is not None and not self.signer.accept(msg):
+            with self._cond:
+                self._signing_rejected += 1
+            return False, False
+        if msg.get_srcSystem() != self.target_system or (
+            self.target_component and msg.get_srcComponent() != self.target_component
+        ):
+            return True, False  # _dispatch counts or skips it
+        with self._cond:
+            fate = self._quality.observe(msg.get_seq(), bytes(msg.get_msgbuf()))
+            if not fate.duplicate:
+                self._last_packet = time.monotonic()
+        return not fate.duplicate, fate.late
+
+    def _dispatch(self, msg: Any, late: bool = False) -> None:
         kind = msg.get_type()
         if msg.get_srcSystem() != self.target_system:
             self._count_foreign()
@@ -874,16 +1001,23 @@ class VehicleLink:
                     velocity_m_s=(msg.vx / 100.0, msg.vy / 100.0, msg.vz / 100.0),
                     time_boot_s=msg.time_boot_ms / 1000.0,
                 )
+            elif kind in ("EXTENDED_SYS_STATE", "MISSION_CURRENT") and late:
+                return  # reordered: older than the state already known
             elif kind == "EXTENDED_SYS_STATE":
                 # Take-off and landing on the vehicle's clock (its last position stamp):
                 # heights above home say nothing over terrain lower than the pad.
-                up = int(msg.landed_state) in _AIRBORNE_STATES
+                up = int(msg.landed_state) in AIRBORNE_STATES
                 since, landed = tel.airborne_since_s, tel.landed_at_s
                 if up and (since is None or landed is not None):
                     since, landed = tel.time_boot_s, None  # a (new) take-off
                 elif not up and since is not None and landed is None:
                     landed = tel.time_boot_s
-                tel = _replace(tel, airborne_since_s=since, landed_at_s=landed)
+                tel = _replace(
+                    tel,
+                    airborne_since_s=since,
+                    landed_at_s=landed,
+                    landed_state=int(msg.landed_state),
+                )
             elif kind == "BATTERY_STATUS":
                 self._have_battery_status = True
                 cells = [v for v in msg.voltages if v != _UINT16_UNSET]
@@ -913,9 +1047,16 @@ class VehicleLink:
                 )
             elif kind == "MISSION_CURRENT":
                 self._mission_current_count += 1
-                tel = _replace(tel, mission_current=int(msg.seq))
+                state = int(getattr(msg, "mission_state", 0))  # a MAVLink 2 extension
+                active = state == mavlink.MISSION_STATE_ACTIVE or (
+                    state == mavlink.MISSION_STATE_UNKNOWN and tel.armed
+                )
+                complete = state == mavlink.MISSION_STATE_COMPLETE
+                self._progress.on_current(int(msg.seq), active, complete)
+                tel = _replace(tel, mission_current=int(msg.seq), mission_state=state)
             elif kind == "MISSION_ITEM_REACHED":
                 seq = int(msg.seq)
+                self._progress.on_reached(seq)
                 if seq not in self._reached_set:
                     self._reached_set.add(seq)
                     tel = _replace(tel, reached=(*tel.reached, seq))
@@ -937,6 +1078,16 @@ class VehicleLink:
     def _count_foreign(self) -> None:
         with self._cond:
             self._tel = _replace(self._tel, ignored_foreign=self._tel.ignored_foreign + 1)
+
+
+def mission_in_progress(tel: Telemetry) -> bool:
+    """The vehicle flies a mission: MISSION_CURRENT says active, or it is off the ground
+    (since the last :meth:`VehicleLink.new_flight`), or it reached an item."""
+    return (
+        tel.mission_state == mavlink.MISSION_STATE_ACTIVE
+        or (tel.airborne_since_s is not None and tel.landed_at_s is None)
+        or bool(tel.reached_log)
+    )
 
 
 def _replace(tel: Telemetry, **changes: Any) -> Telemetry:

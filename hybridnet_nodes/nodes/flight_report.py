@@ -30,6 +30,7 @@ from hybridnet_core.flight_report import (
     flown_clearance_m,
     planned_mission_cost,
 )
+from hybridnet_core.flight_verdict import FlightEvidence, judge_flight
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.planning.waypoints import ROLE_HOVER
 from hybridnet_core.report.flight import UavFlight, report_text, write_report
@@ -50,6 +51,24 @@ from msgs_py.uav_state_msgs import mission_status_from_msg
 #: States after which a mission changes no more.
 FINAL_STATES = ("complete", "lost", "failed")
 _ORIGIN = ("origin_lat_deg", "origin_lon_deg", "origin_alt_m")
+
+
+def evidence_of(status: Any) -> FlightEvidence:
+    """The flight evidence in a bridge's mission status (``values``, strings)."""
+    v = status.values
+
+    def ints(key: str) -> tuple[int, ...]:
+        return tuple(int(x) for x in (v.get(key) or "").split())
+
+    highest = v.get("highest_current") or ""
+    return FlightEvidence(
+        items=int(status.items),
+        reached=ints("reached_log") if "reached_log" in v else tuple(status.reached),
+        highest_current=int(highest) if highest.lstrip("-").isdigit() else None,
+        restarts=int(v.get("restarts") or 0),
+        landed=v.get("landed") == "true",
+        lost_s=float(v.get("lost_s") or 0.0),
+    )
 
 
 class FlightReportNode(StageNode):
@@ -158,30 +177,41 @@ class FlightReportNode(StageNode):
             route = self._routes[j]
             status = self._status.get(j)
             values = dict(status.values) if status else {}
-            planned = planned_mission_cost(route.waypoints, route.hold_s, self.models)
+            pad = float(terrain.height_at(route.waypoints[0, 0], route.waypoints[0, 1]))
+            planned = planned_mission_cost(
+                route.waypoints, route.hold_s, self.models, home_ground_m=pad
+            )
             if values.get("mission_time_s"):  # the mission as uploaded (updated in flight)
                 planned = MissionCost(
                     float(values["mission_time_s"]), float(values["mission_energy_j"])
                 )
             flown = None
-            if status is not None and status.state == "complete" and values.get("flight_time_s"):
+            if status is not None and values.get("flight_time_s"):
                 flown = MissionCost(
                     float(values["flight_time_s"]), float(values.get("energy_drawn_j") or "nan")
                 )
+            verdict = judge_flight(
+                status.state if status else "unknown",
+                evidence_of(status) if status else FlightEvidence(0, (), None, 0, False),
+                planned,
+                flown,
+                self.params.e_max_j,
+                bridge_message=status.message if status else "no mission status",
+            )
             track = np.array(self._tracks.get(j, []), dtype=float).reshape(-1, 3)
             xyz = self.frame.from_wgs84(*track.T) if track.size else np.zeros((0, 3))
             clear = flown_clearance_m(xyz, terrain, self.world.scenario.eoc_xy_m)
             flights.append(
                 UavFlight(
                     uav=j,
-                    state=status.state if status else "unknown",
+                    state=verdict.state,
                     tdccs=tuple(tdccs.get(j, [])),
                     planned=planned,
                     flown=flown,
                     planned_xyz=route.waypoints,
                     flown_xyz=xyz,
                     min_clearance_m=clear,
-                    message=status.message if status else "no mission status",
+                    message=verdict.message,
                     hover_xyz=route.waypoints[[r == ROLE_HOVER for r in route.roles]],
                     items=status.items if status else 0,
                     reached=status.reached if status else (),

@@ -13,10 +13,14 @@ onto the others (the chi_j rule) and the bridge updates their missions in flight
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import re
 import threading
+import uuid
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -30,9 +34,11 @@ from std_msgs.msg import Int64MultiArray
 from hybridnet_core.flight_report import planned_mission_cost
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.planning.clearance import fleet_clearance_m
+from hybridnet_core.report.strict_json import dumps
 from hybridnet_core.uav_models import UavModels
 from hybridnet_nodes.mavlink.adapter import check_loopback
 from hybridnet_nodes.mavlink.mission_manager import MissionState, Route, VehicleMission
+from hybridnet_nodes.mavlink.signing import KeyFileError, LinkSigner, load_key_file
 from hybridnet_nodes.mavlink.vehicle_link import VehicleLink
 from hybridnet_nodes.nodes.base import StageNode, float_parameter, integer_parameter, run_node
 from msgs_py import LostUavs, MessageError, PlannedRoute, lost_uavs_to_msg, topics
@@ -95,9 +101,60 @@ PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
     "timeout_ms": (1500, integer_parameter("mission / command timeout (MAVLink spec)", 10, 60000)),
     "item_timeout_ms": (250, integer_parameter("per-item timeout (MAVLink spec)", 5, 60000)),
     "retries": (5, integer_parameter("re-sends before a transfer fails (MAVLink spec)", 0, 100)),
-    "heartbeat_timeout_s": (3.0, float_parameter("silence after which a UAV is lost", 0.5, 600.0)),
+    "heartbeat_timeout_s": (
+        3.0,
+        float_parameter("silence (no packet at all) after which a UAV is lost", 0.5, 600.0),
+    ),
+    "missed_heartbeats": (
+        3,
+        integer_parameter("HEARTBEAT periods (1 s) also missed before a UAV is lost", 1, 600),
+    ),
     "status_period_s": (0.5, float_parameter("period of the state topics", 0.05, 60.0)),
 }
+
+
+#: The bridge's string parameters: name -> (default, description).
+STRING_PARAMETERS: dict[str, tuple[str, str]] = {
+    "key_file": (
+        "",
+        "MAVLink 2 signing keys, one per vehicle sysid (hybridnet-mavlink-keys; mode 0600)",
+    ),
+    "state_file": (
+        "",
+        "JSON file of each flight's evidence, rewritten as it changes: a restarted bridge "
+        "takes the flights over from it ('' = none)",
+    ),
+}
+#: Format tag of the ``state_file``.
+STATE_FORMAT = "hybridnet-bridge-state/1"
+
+
+def load_state_file(path: str) -> dict[int, dict[str, Any]]:
+    """The saved flights of a ``state_file`` by sysid; {} when absent or unreadable."""
+    if not path:
+        return {}
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return {}  # absent (a first start) or torn: nothing to take over
+    if not isinstance(doc, dict) or doc.get("format") != STATE_FORMAT:
+        return {}
+    uavs = doc.get("uavs")
+    if not isinstance(uavs, dict):
+        return {}
+    out = {}
+    for key, value in uavs.items():
+        if isinstance(value, dict) and str(key).isdigit():
+            out[int(key)] = value
+    return out
+
+
+def write_state_file(path: str, flights: dict[int, dict[str, Any]]) -> None:
+    """Replace the ``state_file`` atomically (a kill mid-write leaves the old one)."""
+    target = Path(path)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    tmp.write_text(dumps({"format": STATE_FORMAT, "uavs": {str(k): v for k, v in flights.items()}}))
+    os.replace(tmp, target)
 
 
 class MavlinkBridgeNode(StageNode):
@@ -121,7 +178,30 @@ class MavlinkBridgeNode(StageNode):
             name: self.declare_parameter(name, d, desc).value
             for name, (d, desc) in PARAMETERS.items()
         }
+        for name, (d, text) in STRING_PARAMETERS.items():
+            value[name] = self.declare_parameter(
+                name,
+                d,
+                ParameterDescriptor(
+                    type=ParameterType.PARAMETER_STRING, description=text, read_only=True
+                ),
+            ).value
+        value["allow_unsigned"] = self.declare_parameter(
+            "allow_unsigned",
+            False,
+            ParameterDescriptor(
+                type=ParameterType.PARAMETER_BOOL,
+                description="talk to vehicles without MAVLink 2 signing (peers that cannot "
+                "sign); with a key_file, also accept their unsigned packets",
+                read_only=True,
+            ),
+        ).value
         self._wiring = parse_vehicles(vehicles)
+        keys = self._signing_keys(value["key_file"], bool(value["allow_unsigned"]))
+        self._state_file = str(value["state_file"])
+        saved = load_state_file(self._state_file)
+        self._saved_text = ""
+        self._session = uuid.uuid4().hex[:12]
         self.frame = GeoFrame.of_terrain(
             self.world.terrain,
             value["origin_lat_deg"],
@@ -140,15 +220,29 @@ class MavlinkBridgeNode(StageNode):
         self._routes: dict[int, tuple[bytes, bytes, tuple[str, ...]]] = {}
         self.missions: list[VehicleMission] = []
         models = UavModels.from_params(p)
+        terrain = self.world.terrain
+
+        def mission_cost(points: Any, holds: Any) -> Any:
+            # the mission as flown: take-off from the pad under waypoint 0, land on it
+            pad = float(terrain.height_at(points[0, 0], points[0, 1]))
+            return planned_mission_cost(points, holds, models, home_ground_m=pad)
+
         self._fix = []
         self._battery = []
         for j, (sysid, url) in enumerate(self._wiring):
+            signer = None
+            if keys is not None or value["allow_unsigned"]:
+                signer = LinkSigner(
+                    None if keys is None else keys[sysid],
+                    allow_unsigned=bool(value["allow_unsigned"]),
+                )
             link = VehicleLink(
                 url,
                 sysid,
                 timeout_s=value["timeout_ms"] / 1e3,
                 item_timeout_s=value["item_timeout_ms"] / 1e3,
                 retries=value["retries"],
+                signer=signer,
             )
             link.start()
             mission = VehicleMission(
@@ -159,9 +253,11 @@ class MavlinkBridgeNode(StageNode):
                 float(clearance[j]),
                 ceiling_m=p.uav_ceiling_m,
                 heartbeat_timeout_s=value["heartbeat_timeout_s"],
+                missed_heartbeats=value["missed_heartbeats"],
                 on_lost=self._on_lost,
                 log=self._log,
-                mission_cost=lambda w, h: planned_mission_cost(w, h, models),
+                mission_cost=mission_cost,
+                saved=saved.get(sysid),
             )
             mission.start()
             self.missions.append(mission)
@@ -176,6 +272,25 @@ class MavlinkBridgeNode(StageNode):
         self.get_logger().info(
             f"{len(self._wiring)} vehicles: " + ", ".join(f"{s}@{u}" for s, u in self._wiring)
         )
+
+    def _signing_keys(self, key_file: str, allow_unsigned: bool) -> dict[int, bytes] | None:
+        """The vehicles' keys; ValueError naming the parameter when they cannot be had."""
+        if not key_file:
+            if not allow_unsigned:
+                raise ValueError(
+                    "key_file='': MAVLink 2 signing needs a key file (hybridnet-mavlink-keys), "
+                    "or set allow_unsigned:=true for vehicles that cannot sign"
+                )
+            self.get_logger().warning("MAVLink signing off (allow_unsigned): spoofable links")
+            return None
+        try:
+            keys = load_key_file(key_file)
+        except KeyFileError as exc:
+            raise ValueError(f"key_file={key_file!r}: {exc}") from None
+        missing = [s for s, _ in self._wiring if s not in keys]
+        if missing:
+            raise ValueError(f"key_file={key_file!r}: no key for vehicle sysid(s) {missing}")
+        return keys
 
     # -- inputs -----------------------------------------------------------------------
 
@@ -250,6 +365,16 @@ class MavlinkBridgeNode(StageNode):
                 "mission_energy_j": "" if s.planned is None else repr(s.planned.energy_j),
                 "updates": str(s.updates),
                 "ignored_packets": str(tel.ignored_foreign + tel.malformed),
+                "signing_rejected": str(tel.signing_rejected),
+                "link_quality": "" if tel.link_quality is None else f"{tel.link_quality:.3f}",
+                "lost_packets": str(tel.lost_packets),
+                "reached_log": " ".join(map(str, tel.reached_log)),
+                "highest_current": "" if tel.highest_current is None else str(tel.highest_current),
+                "restarts": str(tel.restarts),
+                "landed": "true" if s.evidence().landed else "false",
+                "lost_s": repr(s.lost_s),
+                "attached": s.attached,
+                "bridge_session": self._session,
             }
             statuses.append(
                 UavMissionStatus(
@@ -263,11 +388,26 @@ class MavlinkBridgeNode(StageNode):
                 )
             )
         self._status.publish(mission_status_to_msg(statuses, stamp=stamp))
+        self._save_state()
         with self._lock:
             dirty, lost = self._lost_dirty, sorted(self._lost)
             self._lost_dirty = False
         if dirty:
             self._lost_pub.publish(lost_uavs_to_msg(LostUavs(uavs=lost)))
+
+    def _save_state(self) -> None:
+        """Rewrite the ``state_file`` when a flight's evidence changed."""
+        if not self._state_file:
+            return
+        flights = {self._wiring[j][0]: m.snapshot() for j, m in enumerate(self.missions)}
+        text = dumps(flights)
+        if text == self._saved_text:
+            return
+        try:
+            write_state_file(self._state_file, flights)
+            self._saved_text = text
+        except OSError as exc:
+            self.reject("state_file", MessageError("state_file", self._state_file, str(exc)))
 
     def destroy_node(self) -> None:
         for mission in self.missions:

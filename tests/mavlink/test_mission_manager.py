@@ -10,7 +10,8 @@ import pytest
 
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.terrain.model import Terrain
-from hybridnet_nodes.mavlink.adapter import Command
+from hybridnet_nodes.mavlink.adapter import Command, mavlink
+from hybridnet_nodes.mavlink.mission_builder import build_mission
 from hybridnet_nodes.mavlink.mission_manager import MissionState, Route, VehicleMission
 
 TERRAIN = Terrain(elevation_m=np.full((21, 21), 50.0), cell_m=100.0)
@@ -25,11 +26,22 @@ ROUTE = Route(
 @dataclass(frozen=True)
 class Tel:
     heartbeat_age_s: float | None = 0.1
+    packet_age_s: float | None = 0.05
     armed: bool = False
     mission_current: int | None = None
     reached: tuple[int, ...] = ()
     airborne_since_s: float | None = None
     landed_at_s: float | None = None
+    mission_state: int | None = mavlink.MISSION_STATE_NO_MISSION
+    landed_state: int | None = mavlink.MAV_LANDED_STATE_ON_GROUND
+    highest_current: int | None = None
+    restarts: int = 0
+    link_quality: float | None = 1.0
+    time_boot_s: float | None = 20.0
+
+    @property
+    def reached_log(self) -> tuple[int, ...]:
+        return self.reached
 
 
 class FakeLink:
@@ -41,9 +53,27 @@ class FakeLink:
         self.calls: list[str] = []
         self.advance_on_upload: list[int] = []  # mission_current after each upload
         self.closed = False
+        self.vehicle_items: tuple | None = None  # what a download returns (else the upload)
+        self.restored: tuple | None = None
+        self.downloads = 0
 
     def telemetry(self) -> Tel:
         return self.tel
+
+    def wait_heartbeat(self, timeout_s: float) -> bool:
+        return self.tel.heartbeat_age_s is not None
+
+    def new_flight(self) -> None:
+        self.tel = replace(self.tel, reached=(), airborne_since_s=None, landed_at_s=None)
+
+    def download_mission(self) -> list:
+        self.downloads += 1
+        if self.vehicle_items is not None:
+            return [i.on_wire() for i in self.vehicle_items]
+        return [i.on_wire() for i in (self.uploads[-1] if self.uploads else ())]
+
+    def restore_flight(self, *args: object) -> None:
+        self.restored = args
 
     def upload_mission(self, items) -> float:
         self.uploads.append(tuple(items))
@@ -143,8 +173,15 @@ def test_bad_route_fails_before_sending_and_silence_is_lost(mission) -> None:
     m.set_route(bad)
     wait(lambda: m.state == MissionState.FAILED)
     assert "below the terrain" in m.status().message and link.uploads == []
-    link.tel = replace(link.tel, heartbeat_age_s=2.5)
+    # Heartbeats missed but other packets arriving (a lossy link): not lost.
+    link.tel = replace(link.tel, heartbeat_age_s=4.5, packet_age_s=0.1)
+    assert m.poll() == MissionState.FAILED
+    # Silence longer than the timeout, but a heartbeat 2.5 s ago (< 3 periods): not lost.
+    link.tel = replace(link.tel, heartbeat_age_s=2.5, packet_age_s=2.5)
+    assert m.poll() == MissionState.FAILED
+    link.tel = replace(link.tel, heartbeat_age_s=3.5, packet_age_s=2.5)
     assert m.poll() == MissionState.LOST and m.poll() == MissionState.LOST
+    assert "nothing heard for 2.5 s" in m.status().message
     assert lost == [3]  # reported once
     m.set_route(ROUTE)  # a lost vehicle flies nothing
     time.sleep(0.2)
@@ -161,3 +198,141 @@ def test_landing_after_the_last_item_completes(mission) -> None:
     )
     assert m.poll() == MissionState.COMPLETE
     assert m.status().flight_time_s == pytest.approx(100.5)
+
+
+def test_landing_without_evidence_for_every_item_fails_after_the_grace(
+    mission, monkeypatch
+) -> None:
+    import hybridnet_nodes.mavlink.mission_manager as mm
+
+    monkeypatch.setattr(mm, "LANDING_GRACE_S", 0.05)
+    m, link, _ = mission
+    m.set_route(ROUTE)
+    wait(lambda: m.state == MissionState.FLYING)
+    m.poll()
+    # Item 2's MISSION_ITEM_REACHED was lost, and no MISSION_CURRENT showed it passed.
+    link.tel = replace(
+        link.tel, armed=False, reached=(0, 1, 3), airborne_since_s=1.0, landed_at_s=50.0
+    )
+    assert m.poll() == MissionState.FLYING  # waiting for late evidence
+    time.sleep(0.1)
+    assert m.poll() == MissionState.FAILED
+    assert "items [2]" in m.status().message
+
+
+def test_a_current_item_past_an_item_is_evidence_that_it_was_flown(mission) -> None:
+    m, link, _ = mission
+    m.set_route(ROUTE)
+    wait(lambda: m.state == MissionState.FLYING)
+    m.poll()
+    link.tel = replace(
+        link.tel,
+        armed=False,
+        reached=(0, 3),
+        highest_current=4,
+        airborne_since_s=1.0,
+        landed_at_s=50.0,
+    )
+    assert m.poll() == MissionState.COMPLETE
+
+
+def _busy(**kw: object) -> Tel:
+    return Tel(
+        armed=True,
+        mission_current=2,
+        mission_state=mavlink.MISSION_STATE_ACTIVE,
+        landed_state=mavlink.MAV_LANDED_STATE_IN_AIR,
+        airborne_since_s=7.0,
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+def _planned_items() -> tuple:
+    return build_mission(ROUTE.waypoints, ROUTE.hold_s, FRAME, TERRAIN).items
+
+
+def test_a_new_bridge_takes_over_a_flight_without_uploading_or_starting() -> None:
+    link = FakeLink()
+    link.tel = _busy(time_boot_s=30.0)
+    link.vehicle_items = _planned_items()
+    saved = {
+        "reached_log": [0, 1],
+        "highest_current": 2,
+        "restarts": 0,
+        "airborne_since_s": 5.0,
+        "landed_at_s": None,
+        "time_boot_s": 25.0,
+        "updates": 0,
+        "upload_s": 0.5,
+        "lost_s": 0.0,
+    }
+    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0, saved=saved)
+    m.start()
+    try:
+        m.set_route(ROUTE)
+        wait(lambda: m.state == MissionState.FLYING)
+        assert link.uploads == [] and link.calls == []  # no upload, no ARM, no MISSION_START
+        assert link.restored == ([0, 1], 2, 0, 5.0, None)
+        assert "re-attached in flight" in m.status().message
+        assert m.status().attached.startswith("re-attached in flight: its mission is the plan's")
+        assert m.status().upload_s == 0.5
+    finally:
+        m.close()
+
+
+def test_saved_evidence_of_another_boot_is_not_taken_over() -> None:
+    link = FakeLink()
+    link.tel = _busy(time_boot_s=3.0)  # the vehicle rebooted since the evidence was saved
+    link.vehicle_items = _planned_items()
+    saved = {"reached_log": [0, 1, 2, 3], "time_boot_s": 900.0}
+    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0, saved=saved)
+    m.start()
+    try:
+        m.set_route(ROUTE)
+        wait(lambda: m.state == MissionState.FLYING)
+        assert link.restored is None and link.uploads == []
+        assert "no saved evidence" in m.status().attached
+    finally:
+        m.close()
+
+
+def test_an_idle_vehicle_with_the_plan_uploaded_is_started_not_re_uploaded() -> None:
+    link = FakeLink()
+    link.tel = Tel(mission_state=mavlink.MISSION_STATE_NOT_STARTED)
+    link.vehicle_items = _planned_items()
+    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0)
+    m.start()
+    try:
+        m.set_route(ROUTE)
+        wait(lambda: m.state == MissionState.FLYING)
+        assert link.uploads == []
+        assert link.calls == ["interval", "interval", "auto", "arm", "start 0-4"]
+    finally:
+        m.close()
+
+
+def test_a_lost_vehicle_heard_again_is_re_attached(mission) -> None:
+    m, link, lost = mission
+    m.set_route(ROUTE)
+    wait(lambda: m.state == MissionState.FLYING)
+    link.tel = replace(link.tel, heartbeat_age_s=9.0, packet_age_s=9.0)
+    assert m.poll() == MissionState.LOST and lost == [3]
+    time.sleep(0.05)
+    link.tel = replace(link.tel, heartbeat_age_s=0.1, packet_age_s=0.05)
+    m.poll()
+    wait(lambda: m.state == MissionState.FLYING)
+    assert "re-attached after" in m.status().message and m.status().lost_s > 0
+    assert len(link.uploads) == 1 and lost == [3]  # nothing re-uploaded; reported lost once
+
+
+def test_a_vehicle_heard_again_with_another_mission_is_failed(mission) -> None:
+    m, link, _ = mission
+    m.set_route(ROUTE)
+    wait(lambda: m.state == MissionState.FLYING)
+    link.tel = replace(link.tel, heartbeat_age_s=9.0, packet_age_s=9.0)
+    assert m.poll() == MissionState.LOST
+    link.vehicle_items = _planned_items()[:2]
+    link.tel = replace(link.tel, heartbeat_age_s=0.1, packet_age_s=0.05)
+    m.poll()
+    wait(lambda: m.state == MissionState.FAILED)
+    assert "not the one uploaded" in m.status().message

@@ -6,6 +6,7 @@ import importlib.util
 import math
 import socket
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -400,3 +401,91 @@ def test_lifecycle_errors_and_idempotent_close(vehicle) -> None:
     lk.close()
     with pytest.raises(ValueError, match=r"127\.0\.0\.1"):
         VehicleLink("udpout:gcs.invalid:14550", 1).start()
+
+
+# ---------------------------------------------------------------- evidence that survives loss
+
+
+def test_duplicated_datagrams_are_dropped_and_repeats_are_kept(vehicle, link) -> None:
+    gcs_addr = link._conn.port.getsockname()
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    first = bytes(mavlink.MAVLink_mission_item_reached_message(4).pack(mav))
+    mav.seq = 9  # the vehicle's next packets (a gap: packets 1..8 lost)
+    again = bytes(mavlink.MAVLink_mission_item_reached_message(4).pack(mav))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        for data in (first, first, again):  # the proxy duplicated the first datagram
+            s.sendto(data, gcs_addr)
+    assert vehicle.wait_for(lambda: len(link.telemetry().reached_log) >= 2)
+    time.sleep(0.05)
+    tel = link.telemetry()
+    assert tel.duplicates == 1
+    assert tel.reached_log == (4, 4)  # a second MISSION_ITEM_REACHED is a repeat
+    assert tel.reached == (4,)
+    assert tel.link_quality is not None and tel.link_quality < 1.0
+
+
+def test_current_item_moving_back_is_a_restart_unless_we_set_it(vehicle, link) -> None:
+    link.upload_mission(mission(6))
+    active = mavlink.MISSION_STATE_ACTIVE
+    for seq in (0, 1, 2, 3):
+        vehicle.send(mavlink.MAVLink_mission_current_message(seq, 6, active))
+    assert vehicle.wait_for(lambda: link.telemetry().highest_current == 3)
+    link.set_current(1)  # our own jump back: not a restart
+    assert link.telemetry().restarts == 0
+    vehicle.send(mavlink.MAVLink_mission_current_message(2, 6, active))
+    vehicle.send(mavlink.MAVLink_mission_current_message(0, 6, active))  # restarted
+    assert vehicle.wait_for(lambda: link.telemetry().restarts == 1)
+    assert link.telemetry().highest_current == 3
+
+
+def test_mission_start_is_not_resent_when_the_vehicle_shows_it_flying() -> None:
+    knobs = sv.Knobs(drop_command_acks={Command.MISSION_START: 5})
+    with sv.ScriptedVehicle(sv.free_udp_port(), knobs=knobs) as vehicle:
+        lk = link_to(vehicle.port, timeout_s=0.3)
+        try:
+            assert lk.wait_heartbeat(5.0)
+
+            def flying_once_started() -> None:
+                assert vehicle.wait_for(lambda: len(vehicle.commands) >= 1)
+                vehicle.send(
+                    mavlink.MAVLink_mission_current_message(0, 5, mavlink.MISSION_STATE_ACTIVE)
+                )
+
+            t = threading.Thread(target=flying_once_started)
+            t.start()
+            lk.start_mission(0, 4)  # its ACK is lost; the state confirms it
+            t.join()
+            lk.start_mission(0, 4)  # in progress: not sent at all
+            lk.arm()
+            vehicle.base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            vehicle.heartbeat()
+            assert vehicle.wait_for(lambda: lk.telemetry().armed)
+            lk.arm()  # armed: not sent again
+        finally:
+            lk.close()
+    starts = [c for c in vehicle.commands if c.command == Command.MISSION_START]
+    arms = [c for c in vehicle.commands if c.command == Command.COMPONENT_ARM_DISARM]
+    assert [c.confirmation for c in starts] == [0]
+    assert len(arms) == 1
+
+
+def test_signed_link_drops_unsigned_and_wrongly_signed_packets() -> None:
+    from hybridnet_nodes.mavlink.signing import LinkSigner
+
+    key, other = bytes(range(32)), bytes(32 * [7])
+    with sv.ScriptedVehicle(sv.free_udp_port()) as vehicle:
+        lk = link_to(vehicle.port, signer=LinkSigner(key))
+        try:
+            # the scripted vehicle does not sign: nothing of it is believed
+            assert not lk.wait_heartbeat(0.6)
+            assert lk.telemetry().signing_rejected >= 2
+            with vehicle.lock:
+                LinkSigner(other).attach(vehicle._conn.mav)
+            time.sleep(0.5)
+            assert lk.telemetry().heartbeat_age_s is None
+            with vehicle.lock:
+                LinkSigner(key).attach(vehicle._conn.mav)
+            assert lk.wait_heartbeat(5.0)
+        finally:
+            lk.close()
