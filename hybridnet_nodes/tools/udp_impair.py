@@ -313,6 +313,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duplicate", type=float, default=0.0, help="duplicate probability")
     p.add_argument("--reorder", type=float, default=0.0, help="reorder probability")
     p.add_argument("--delay", type=float, default=0.0, help="extra latency, seconds")
+    p.add_argument(
+        "--count",
+        type=int,
+        default=1,
+        help="N proxies: LISTEN+i -> TARGET+i for i < N (one per vehicle of a fleet)",
+    )
     p.add_argument("--seed", default=None, help="seed of the random streams")
     p.add_argument("--host", default="127.0.0.1", help="loopback only (127.0.0.1)")
     p.add_argument(
@@ -330,34 +336,51 @@ def _format(stats: dict[str, DirectionStats]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    proxies: list[UdpImpairProxy] = []
     try:
-        proxy = UdpImpairProxy(
-            args.listen,
-            args.target,
-            drop=args.drop,
-            duplicate=args.duplicate,
-            reorder=args.reorder,
-            delay_s=args.delay,
-            seed=args.seed,
-            host=args.host,
-        )
-        proxy.start()
+        if not 1 <= args.count <= 256:
+            raise ValueError(f"--count={args.count}: must be in 1..256")
+        for i in range(args.count):
+            # each proxy its own seeded streams, so that one seed reproduces the fleet
+            seed = args.seed if args.count == 1 or args.seed is None else f"{args.seed}/{i}"
+            proxy = UdpImpairProxy(
+                args.listen + i if args.listen else 0,
+                args.target + i,
+                drop=args.drop,
+                duplicate=args.duplicate,
+                reorder=args.reorder,
+                delay_s=args.delay,
+                seed=seed,
+                host=args.host,
+            )
+            proxies.append(proxy.start())
     except (ValueError, OSError) as err:
+        for proxy in proxies:
+            proxy.stop()
         print(f"hybridnet-udp-impair: {err}", file=sys.stderr)
         return 2
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: done.set())
-    print(
-        f"hybridnet-udp-impair: 127.0.0.1:{proxy.listen_port} -> 127.0.0.1:{args.target}",
-        flush=True,
-    )
+    for i, proxy in enumerate(proxies):
+        print(
+            f"hybridnet-udp-impair: 127.0.0.1:{proxy.listen_port} -> "
+            f"127.0.0.1:{args.target + i}",
+            flush=True,
+        )
+
+    def report() -> None:
+        for proxy in proxies:
+            prefix = f"{proxy.listen_port}: " if len(proxies) > 1 else ""
+            print(prefix + _format(proxy.stats()), flush=True)
+
     try:
         while not done.wait(args.stats_every or None):
-            print(_format(proxy.stats()), flush=True)
+            report()
     finally:
-        proxy.stop()
-        print(_format(proxy.stats()), flush=True)
+        for proxy in proxies:
+            proxy.stop()
+        report()
     return 0
 
 

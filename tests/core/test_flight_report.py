@@ -66,3 +66,20 @@ def test_report_without_a_flight_is_strict_json() -> None:
     back = loads_strict(dumps(doc))
     assert back["flown"]["ee"] is None and back["flown"]["ee_reason"] == "no mission was flown"
     assert back["planned"]["ee"] == pytest.approx(1.0 / (0.5 * 0.5 + 0.5 * 0.25))
+
+
+def test_the_mission_as_flown_adds_the_take_off_and_the_landing() -> None:
+    hold = np.array([0.0, 30.0, 12.5, 0.0])
+    route = planned_mission_cost(ROUTE, hold, MODELS)
+    flown = planned_mission_cost(ROUTE, hold, MODELS, home_ground_m=0.0)
+    # ROUTE starts and ends 20 m above the pad at (0, 0, 0): a 20 m climb and descent.
+    vertical = segment_times_s(np.array([[0, 0, 0], [0, 0, 20.0], [0, 0, 0]]), MODELS.limits)
+    assert flown.flight_time_s == pytest.approx(route.flight_time_s + float(vertical.sum()))
+    assert flown.energy_j > route.energy_j
+    # A route ending away from the pad returns level first, then descends.
+    away = np.vstack([ROUTE[:-1], [[300.0, 0.0, 40.0]]])
+    cost = planned_mission_cost(away, hold, MODELS, home_ground_m=0.0)
+    path = np.vstack([[[0, 0, 0]], away, [[0, 0, 40.0], [0, 0, 0]]])
+    assert cost.flight_time_s == pytest.approx(
+        float(segment_times_s(path, MODELS.limits).sum()) + 42.5
+    )

@@ -182,3 +182,46 @@ def test_cli_refuses_non_loopback() -> None:
     )
     assert proc.returncode == 2
     assert "0.0.0.0" in proc.stderr
+
+
+def test_count_runs_one_proxy_per_vehicle_port() -> None:
+    targets = []
+    for _ in range(2):
+        t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        t.bind(("127.0.0.1", 0))
+        targets.append(t)
+    ports = [t.getsockname()[1] for t in targets]
+    if ports[1] != ports[0] + 1:  # the proxies need consecutive target ports
+        targets[1].close()
+        t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            t.bind(("127.0.0.1", ports[0] + 1))
+        except OSError:
+            pytest.skip("no two consecutive free loopback ports")
+        targets[1] = t
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hybridnet_nodes.tools.udp_impair", "--listen", "0",
+         "--target", str(ports[0]), "--count", "2", "--seed", "1"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        listen = []
+        for _ in range(2):
+            line = proc.stdout.readline()  # type: ignore[union-attr]
+            listen.append(int(line.split("127.0.0.1:")[1].split()[0]))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as c:
+            for i, port in enumerate(listen):
+                c.sendto(f"to {i}".encode(), ("127.0.0.1", port))
+            for i, t in enumerate(targets):
+                t.settimeout(5.0)
+                assert t.recvfrom(100)[0] == f"to {i}".encode()
+    finally:
+        proc.terminate()
+        proc.wait(10)
+        for t in targets:
+            t.close()
+    bad = subprocess.run(
+        [sys.executable, "-m", "hybridnet_nodes.tools.udp_impair", "--listen", "0",
+         "--target", "9", "--count", "0"], capture_output=True, text=True,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "--count=0" in bad.stderr
