@@ -79,6 +79,9 @@ _UINT16_UNSET = 0xFFFF
 _IDLE_WAKE_S = 0.2
 #: Bound of the protocol queue: unsolicited protocol messages must not grow it forever.
 _QUEUE_MAX = 4096
+#: Most items a download accepts (a hybridnet mission has tens; the vehicle's count must
+#: not size our work).
+MAX_DOWNLOAD_ITEMS = 10000
 #: A repeated request this soon after our answer is the echo of our own extra copy.
 _REPEAT_GUARD_S = 0.05
 
@@ -566,6 +569,17 @@ class VehicleLink:
                 "MISSION_COUNT",
                 copies=2 if lossy else 1,
             ).count
+            if count > MAX_DOWNLOAD_ITEMS:
+                # a packet field must not size our work: refuse, and tell the vehicle
+                self._send(
+                    mavlink.MAVLink_mission_ack_message(
+                        ts, tc, MissionResult.OPERATION_CANCELLED, mtype
+                    )
+                )
+                raise MavlinkError(
+                    f"mission download from system {ts}: MISSION_COUNT {count} is more than "
+                    f"{MAX_DOWNLOAD_ITEMS} items"
+                )
             items: list[MissionItem] = []
             stats = {"requests": 0, "resends": 0, "stale_items": 0}
             while len(items) < count:

@@ -489,3 +489,15 @@ def test_signed_link_drops_unsigned_and_wrongly_signed_packets() -> None:
             assert lk.wait_heartbeat(5.0)
         finally:
             lk.close()
+
+
+def test_a_huge_mission_count_is_refused_not_iterated(vehicle, link, monkeypatch) -> None:
+    import hybridnet_nodes.mavlink.vehicle_link as vl
+
+    monkeypatch.setattr(vl, "MAX_DOWNLOAD_ITEMS", 3)
+    vehicle.mission = mission(5)
+    t0 = time.monotonic()
+    with pytest.raises(MavlinkError, match="MISSION_COUNT 5 is more than 3 items"):
+        link.download_mission()
+    assert time.monotonic() - t0 < 1.0
+    assert vehicle.wait_for(lambda: msgs_of(vehicle, "MISSION_ACK"))
