@@ -36,6 +36,7 @@ setup(
             "hybridnet-mavlink-bridge = hybridnet_nodes.nodes.mavlink_bridge:main",
             "hybridnet-flight-report = hybridnet_nodes.nodes.flight_report:main",
             "hybridnet-sim-uav = hybridnet_nodes.sim_uav.main:main",
+            "hybridnet-mavlink-keys = hybridnet_nodes.tools.mavlink_keys:main",
             "hybridnet-udp-impair = hybridnet_nodes.tools.udp_impair:main",
             "hybridnet-launch = hybridnet_nodes.launcher:main",
             "hybridnet-topics = hybridnet_nodes.tools.topics:main",
