@@ -67,16 +67,37 @@ POSITIONLESS_COMMANDS = frozenset({Command.NAV_LAND, Command.NAV_RETURN_TO_LAUNC
 SUPPORTED_COMMANDS = POSITION_COMMANDS | POSITIONLESS_COMMANDS
 
 UINT16_MAX = 65535
+#: Mean Earth radius for the geofence distance, m (a fence is generous; this is plenty).
+EARTH_RADIUS_M = 6_371_008.8
+_PARAM_RESULTS = (
+    MissionResult.INVALID_PARAM1,
+    MissionResult.INVALID_PARAM2,
+    MissionResult.INVALID_PARAM3,
+    MissionResult.INVALID_PARAM4,
+)
 
 
-def validate_item(item: MissionItem) -> MissionResult:
+def validate_item(
+    item: MissionItem,
+    *,
+    home: tuple[float, float, float] | None = None,
+    ceiling_m: float | None = None,
+    geofence_m: float | None = None,
+) -> MissionResult:
     """Whether the simulated vehicle can fly ``item``: ``ACCEPTED`` or the error code.
 
     NAV_WAYPOINT and NAV_TAKEOFF need ``MAV_FRAME_GLOBAL_INT`` (altitude AMSL; legacy
     ``MAV_FRAME_GLOBAL`` items arrive converted), a latitude in [-90, 90], a longitude in
     [-180, 180] and a finite altitude; a NAV_WAYPOINT's hold time (param1) must be a finite
-    number >= 0. NAV_LAND and NAV_RETURN_TO_LAUNCH are accepted in any frame. Other
-    commands are ``UNSUPPORTED``.
+    number >= 0; param1..param4 must not be infinite (``INVALID_PARAMn``; NaN there is the
+    MAVLink "default / unchanged", e.g. the yaw of a waypoint, and those params are not
+    flown). NAV_LAND and NAV_RETURN_TO_LAUNCH are accepted in any frame (their fields are
+    not used). Other commands are ``UNSUPPORTED``.
+
+    With ``home`` (lat, lon deg, alt m AMSL): an altitude more than ``ceiling_m`` above
+    home is ``INVALID_PARAM7``, and a position more than ``geofence_m`` from home
+    (horizontally; a NAV_TAKEOFF without a position, lat = lon = 0, climbs in place) is
+    ``INVALID_PARAM5_X`` when its latitude alone puts it outside, else ``INVALID_PARAM6_Y``.
     """
     if item.command not in SUPPORTED_COMMANDS:
         return MissionResult.UNSUPPORTED
@@ -88,13 +109,38 @@ def validate_item(item: MissionItem) -> MissionResult:
         math.isfinite(item.param1) and item.param1 >= 0
     ):
         return MissionResult.INVALID_PARAM1
+    params = (item.param1, item.param2, item.param3, item.param4)
+    for value, result in zip(params, _PARAM_RESULTS, strict=True):
+        if math.isinf(value):
+            return result
     if not -90.0 <= item.lat_deg <= 90.0:
         return MissionResult.INVALID_PARAM5_X
     if not -180.0 <= item.lon_deg <= 180.0:
         return MissionResult.INVALID_PARAM6_Y
     if not math.isfinite(item.z):
         return MissionResult.INVALID_PARAM7
+    if home is None:
+        return MissionResult.ACCEPTED
+    if ceiling_m is not None and item.z - home[2] > ceiling_m:
+        return MissionResult.INVALID_PARAM7
+    positioned = item.command != Command.NAV_TAKEOFF or item.x != 0 or item.y != 0
+    if geofence_m is not None and positioned:
+        north, east = _offset_m(home, item.lat_deg, item.lon_deg)
+        if abs(north) > geofence_m:
+            return MissionResult.INVALID_PARAM5_X
+        if math.hypot(north, east) > geofence_m:
+            return MissionResult.INVALID_PARAM6_Y
     return MissionResult.ACCEPTED
+
+
+def _offset_m(
+    home: tuple[float, float, float], lat_deg: float, lon_deg: float
+) -> tuple[float, float]:
+    """North and east offsets of a point from ``home``, m (equirectangular; fine for a fence)."""
+    north = math.radians(lat_deg - home[0]) * EARTH_RADIUS_M
+    dlon = math.remainder(lon_deg - home[1], 360.0)
+    east = math.radians(dlon) * EARTH_RADIUS_M * math.cos(math.radians(home[0]))
+    return north, east
 
 
 @dataclass

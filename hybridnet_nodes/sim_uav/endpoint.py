@@ -10,17 +10,31 @@ are wall-clock, message timestamps (``time_boot_ms``) are simulated.
 
 Modes are standard modes only (no custom mode): GUIDED (``base_mode`` 88 / 216 armed) and
 AUTO (92 / 220 armed, ``MAV_MODE_FLAG_AUTO_ENABLED``); see ``docs/mavlink.md``.
+
+Trust. Commands (COMMAND_LONG / COMMAND_INT, SET_MODE) and the mission protocol are taken
+from the configured ground station's system id only (``gcs_system_id``); anything else is
+ignored and counted (:attr:`EndpointCounters.not_from_gcs`). Signatures are checked before
+a message gets here (the link's :class:`~hybridnet_nodes.mavlink.signing.LinkSigner`).
+
+Idempotent commands (the MAVLink command protocol). The last command of each sender is
+remembered with its result for :data:`RETRANSMISSION_WINDOW_S`: a COMMAND_LONG that repeats
+it with a higher ``confirmation``, a duplicated datagram (same packet sequence number and
+content) and an identical COMMAND_INT (it has no confirmation field) are answered with the
+same COMMAND_ACK and not executed again. Requests for information (REQUEST_MESSAGE, ...)
+are always answered afresh; they change nothing.
 """
 
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
 from hybridnet_nodes.mavlink.adapter import (
     AUTOPILOT_COMPONENT_ID,
+    GCS_SYSTEM_ID,
     Command,
     CommandResult,
     mavlink,
@@ -87,6 +101,15 @@ _RELATIVE_FRAMES = {
     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
 }
+#: A repeat of a sender's last command within this many wall seconds is a retransmission
+#: (the bridge retries a command every 1.5 s, a few times).
+RETRANSMISSION_WINDOW_S = 10.0
+#: Commands that only ask for information: answered every time, never deduplicated.
+_QUERIES = frozenset(
+    {Command.REQUEST_MESSAGE, Command.REQUEST_AUTOPILOT_CAPABILITIES, Command.GET_HOME_POSITION}
+)
+#: What only the ground station may send: commands, mode changes, the mission protocol.
+_GCS_ONLY = frozenset({"COMMAND_LONG", "COMMAND_INT", "SET_MODE"})
 
 
 @dataclass
@@ -97,9 +120,22 @@ class EndpointCounters:
     foreign_target: int = 0  # target_system neither 0 nor ours
     other_component: int = 0  # ours, but for another component
     malformed: int = 0  # bad CRC, bad length, bad prefix (pymavlink BAD_DATA)
+    not_from_gcs: int = 0  # a command / mission message from another system id
     commands: int = 0
+    retransmissions: int = 0  # a command answered again, not executed again
     sent: int = 0
     silenced: int = 0  # not sent: after the heartbeat-stop fault
+
+
+@dataclass
+class _LastCommand:
+    """A sender's last executed command: what it was and what we answered."""
+
+    key: tuple[Any, ...]
+    packet_seq: int
+    confirmation: int
+    wall: float
+    result: CommandResult
 
 
 class SimUavEndpoint:
@@ -116,7 +152,11 @@ class SimUavEndpoint:
     start_wall
         Wall time (the caller's clock, s) of simulated time 0.
     server
-        The mission store and protocol (default: a fresh :class:`MissionServer`).
+        The mission store and protocol (default: a fresh :class:`MissionServer` checking
+        uploads with :meth:`SimVehicle.validate_item`, the vehicle's envelope).
+    gcs_system_id
+        The ground station's system id: the only one whose commands and mission messages
+        are taken.
     heartbeat_stop_s
         Fault: from this many wall seconds after ``start_wall`` on, send nothing at all.
     log
@@ -132,6 +172,7 @@ class SimUavEndpoint:
         speedup: float = 1.0,
         start_wall: float = 0.0,
         server: MissionServer | None = None,
+        gcs_system_id: int = GCS_SYSTEM_ID,
         heartbeat_stop_s: float | None = None,
         log: Callable[[str], None] | None = None,
     ) -> None:
@@ -142,8 +183,11 @@ class SimUavEndpoint:
         self.component_id = component_id
         self.speedup = speedup
         self.start_wall = start_wall
-        self.server = server or MissionServer()
+        self.server = server or MissionServer(validate=vehicle.validate_item)
+        self.gcs_system_id = gcs_system_id
         self.heartbeat_stop_s = heartbeat_stop_s
+        # One entry per ground-station component at most (only the GCS's commands count).
+        self._last_command: dict[tuple[int, int], _LastCommand] = {}
         self.counters = EndpointCounters()
         self.log = log
         self._generation = self.server.generation
@@ -201,6 +245,11 @@ class SimUavEndpoint:
         if getattr(msg, "target_component", 0) not in (0, self.component_id):
             c.other_component += 1
             return []
+        if (kind in _GCS_ONLY or self.server.handles(kind)) and (
+            msg.get_srcSystem() != self.gcs_system_id
+        ):
+            c.not_from_gcs += 1
+            return []
         out = self._advance(wall)
         if self.server.handles(kind):
             self._sync_server()
@@ -208,7 +257,7 @@ class SimUavEndpoint:
             out += self._after_server()
         elif kind in ("COMMAND_LONG", "COMMAND_INT"):
             c.commands += 1
-            out += self._command(msg)
+            out += self._command_once(msg, wall)
         elif kind == "SET_MODE":
             result = self._set_mode(int(msg.base_mode), int(msg.custom_mode))
             if self.log is not None:
@@ -251,7 +300,8 @@ class SimUavEndpoint:
             if isinstance(ev, LegRefused):
                 # The ground station learns why the mission stopped (the text is cut at 50).
                 self._sync_server()
-                out.append(statustext(mavlink.MAV_SEVERITY_ERROR, "leg refused: flight envelope"))
+                why = "geofence" if "geofence" in ev.reason else "flight envelope"
+                out.append(statustext(mavlink.MAV_SEVERITY_ERROR, f"leg refused: {why}"))
                 if self.log is not None:
                     self.log(ev.reason)
         return out
@@ -287,6 +337,34 @@ class SimUavEndpoint:
         return []
 
     # --- commands -----------------------------------------------------------------------
+    def _command_once(self, msg: Any, wall: float) -> list[Any]:
+        """Execute a command, or answer a retransmission of the last one with its ACK."""
+        cmd = int(msg.command)
+        if cmd in _QUERIES:
+            return self._command(msg)
+        sender = (int(msg.get_srcSystem()), int(msg.get_srcComponent()))
+        key = _command_key(msg)
+        long = msg.get_type() == "COMMAND_LONG"
+        confirmation = int(msg.confirmation) if long else 0
+        seq = int(msg.get_seq())
+        last = self._last_command.get(sender)
+        if last is not None and last.key == key and wall - last.wall <= RETRANSMISSION_WINDOW_S:
+            duplicate = seq == last.packet_seq and confirmation == last.confirmation
+            if not long or duplicate or confirmation > last.confirmation:
+                last.confirmation = max(last.confirmation, confirmation)
+                last.packet_seq = seq
+                self.counters.retransmissions += 1
+                if self.log is not None:
+                    self.log(
+                        f"sysid {self.system_id}: {_command_name(cmd)} again (confirmation "
+                        f"{confirmation}) -> {last.result.name}, not executed again"
+                    )
+                return [self._ack(msg, cmd, last.result)]
+        out = self._command(msg)
+        result = CommandResult(out[0].result)
+        self._last_command[sender] = _LastCommand(key, seq, confirmation, wall, result)
+        return out
+
     def _command(self, msg: Any) -> list[Any]:
         cmd = int(msg.command)
         p = [msg.param1, msg.param2, msg.param3, msg.param4]
@@ -299,7 +377,10 @@ class SimUavEndpoint:
         extra: list[Any] = []
         v = self.vehicle
         if cmd == Command.COMPONENT_ARM_DISARM:
-            result = v.arm() if p[0] >= 0.5 else v.disarm()
+            if not math.isfinite(p[0]):
+                result = CommandResult.DENIED  # (NaN >= 0.5 is False: it would disarm)
+            else:
+                result = v.arm() if p[0] >= 0.5 else v.disarm()
         elif cmd == Command.MISSION_START:
             first = max(_int(p[0], 0), 0)
             result = v.start_mission(first)
@@ -462,6 +543,15 @@ class SimUavEndpoint:
 
     def _remaining_pct(self) -> int:
         return round(100.0 * self.vehicle.battery_remaining)
+
+
+def _command_key(msg: Any) -> tuple[Any, ...]:
+    """What makes two commands the same command (floats by their bits: NaN == NaN)."""
+    if msg.get_type() == "COMMAND_LONG":
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        return ("LONG", int(msg.command), struct.pack("<7d", *p))
+    p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.z)
+    return ("INT", int(msg.command), int(msg.frame), int(msg.x), int(msg.y), struct.pack("<5d", *p))
 
 
 def _int(value: float, default: int) -> int:

@@ -24,7 +24,13 @@ no terrain: the ground is the home altitude everywhere.
 Envelope. A leg whose simulated flight leaves the envelope (``params.max_tracking_error_m``,
 docs/model.md; e.g. with ``controller_gains: table_ii``) is refused: the vehicle stays
 where it is (hovering, or on the ground), the mission stops and :class:`LegRefused` says
-why (a STATUSTEXT); the simulator keeps serving.
+why (a STATUSTEXT); the simulator keeps serving. So is a leg to a point outside the
+geofence, a vertical cylinder around home of radius ``geofence_m`` up to
+``params.uav_ceiling_m`` above home (there is no terrain, so "above the terrain datum" is
+above home): it is refused before anything is computed, which bounds every leg's length and
+so the samples :func:`simulate_flight` allocates, whatever a packet asked for. Uploads and
+commands are checked against the same fence (:meth:`SimVehicle.validate_item`,
+:meth:`SimVehicle.takeoff`), so this is the last line, not the first.
 
 Energy. A leg charges :func:`hybridnet_core.simulation.flown_energy_j` of its trajectory
 (the rotorcraft power (14)-(16) at the flown velocity); holding and hovering with nothing
@@ -50,12 +56,18 @@ from hybridnet_core.params import Params
 from hybridnet_core.planning.flight import FlightDiverged, Trajectory, simulate_flight
 from hybridnet_core.simulation import diverged_error, flown_energy_j, flown_energy_profile_j
 from hybridnet_core.uav_models import UavModels
-from hybridnet_nodes.mavlink.adapter import Command, CommandResult, MissionItem
+from hybridnet_nodes.mavlink.adapter import Command, CommandResult, MissionItem, MissionResult
+from hybridnet_nodes.mavlink.mission_server import validate_item
 
 #: Legs shorter than this are not flown (the vehicle is already there), m.
 MIN_LEG_M = 1e-3
 #: A commanded take-off must climb at least this much, m.
 MIN_TAKEOFF_CLIMB_M = 0.5
+#: Default geofence radius around home, m: over twice the diagonal of the paper's 3 km x 3 km
+#: area, and it bounds a leg to ~20 km (~1 s of simulate_flight on one core).
+DEFAULT_GEOFENCE_M = 10_000.0
+#: A flown leg may end this far outside the fence (the tracking error at arrival), m.
+FENCE_SLACK_M = 5.0
 
 GUIDED = "GUIDED"
 AUTO = "AUTO"
@@ -216,6 +228,9 @@ class SimVehicle:
     record
         Keep the flown trajectory for :meth:`trajectory_table` and every leg's
         :class:`Trajectory` in :attr:`legs`.
+    geofence_m
+        Radius of the geofence around home, m (its ceiling is ``params.uav_ceiling_m``
+        above home).
     """
 
     def __init__(
@@ -226,8 +241,13 @@ class SimVehicle:
         params: Params | None = None,
         *,
         record: bool = False,
+        geofence_m: float = DEFAULT_GEOFENCE_M,
     ) -> None:
+        if not (math.isfinite(geofence_m) and geofence_m > 0):
+            raise ValueError(f"geofence_m must be > 0, got {geofence_m}")
         self.params = params or Params()
+        self.geofence_m = float(geofence_m)
+        self.ceiling_m = float(self.params.uav_ceiling_m)
         self.models = UavModels.from_params(self.params)
         self.home = (float(home_lat_deg), float(home_lon_deg), float(home_alt_m))
         self.frame = GeoFrame.at_origin(*self.home)
@@ -291,6 +311,21 @@ class SimVehicle:
         """A geodetic point in the home frame, m."""
         return self.frame.from_wgs84(lat_deg, lon_deg, alt_amsl_m)[0]
 
+    def validate_item(self, item: MissionItem) -> MissionResult:
+        """Whether ``item`` may be uploaded: :func:`validate_item` with our home and fence."""
+        return validate_item(
+            item, home=self.home, ceiling_m=self.ceiling_m, geofence_m=self.geofence_m
+        )
+
+    def in_fence(self, point: np.ndarray | tuple[float, float, float]) -> bool:
+        """Whether a home-frame point (m) is inside the geofence (with the arrival slack)."""
+        x, y, z = (float(v) for v in point)
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            return False
+        return math.hypot(x, y) <= self.geofence_m + FENCE_SLACK_M and (
+            z <= self.ceiling_m + FENCE_SLACK_M
+        )
+
     # --- time -------------------------------------------------------------------------
     def advance(self, t_s: float) -> list[Event]:
         """Fly until simulated time ``t_s``; return the events since the last call."""
@@ -308,12 +343,16 @@ class SimVehicle:
 
     # --- commands (applied at :attr:`t_s`) ------------------------------------------
     def arm(self) -> CommandResult:
+        """Arm (armed already: a no-op, ACCEPTED)."""
         self.armed = True
         return CommandResult.ACCEPTED
 
     def disarm(self) -> CommandResult:
+        """Disarm on the ground (disarmed already: a no-op, ACCEPTED)."""
         if not self.landed:
             return CommandResult.DENIED  # in the air: it would fall
+        if not self.armed:
+            return CommandResult.ACCEPTED
         self.armed = False
         self.mission_active = False
         self._kick("all")
@@ -328,13 +367,20 @@ class SimVehicle:
         return CommandResult.ACCEPTED
 
     def start_mission(self, first_seq: int = 0) -> CommandResult:
-        """MAV_CMD_MISSION_START: AUTO mode, fly from ``first_seq``."""
+        """MAV_CMD_MISSION_START: AUTO mode, fly from ``first_seq``.
+
+        While the vehicle already flies the mission (started, armed, AUTO) it is a no-op,
+        ACCEPTED: a ground station that lost our ACK and asks again must not restart the
+        mission from ``first_seq`` in flight (use a set-current to jump).
+        """
         if not self.mission:
             return CommandResult.DENIED
         if not 0 <= first_seq < len(self.mission):
             return CommandResult.DENIED
         if not self.armed:
             return CommandResult.TEMPORARILY_REJECTED
+        if self.mission_active and self.mode == AUTO:
+            return CommandResult.ACCEPTED
         self.mode = AUTO
         self.mission_active = True
         self.mission_complete = False
@@ -344,11 +390,17 @@ class SimVehicle:
         return CommandResult.ACCEPTED
 
     def takeoff(self, alt_amsl_m: float) -> CommandResult:
-        """MAV_CMD_NAV_TAKEOFF: climb vertically to ``alt_amsl_m`` (GUIDED)."""
+        """MAV_CMD_NAV_TAKEOFF: climb vertically to ``alt_amsl_m`` (GUIDED).
+
+        DENIED for a non-finite altitude, one above the ceiling (``params.uav_ceiling_m``
+        above home) or one less than :data:`MIN_TAKEOFF_CLIMB_M` above where we are.
+        """
+        z = alt_amsl_m - self.home[2]
+        if not math.isfinite(z) or z > self.ceiling_m:
+            return CommandResult.DENIED  # (checked first: whatever the state, never flown)
         if not self.armed:
             return CommandResult.TEMPORARILY_REJECTED
-        z = alt_amsl_m - self.home[2]
-        if not math.isfinite(z) or z < self._end_position()[2] + MIN_TAKEOFF_CLIMB_M:
+        if z < self._end_position()[2] + MIN_TAKEOFF_CLIMB_M:
             return CommandResult.DENIED
         return self._action(("takeoff", z))
 
@@ -455,10 +507,15 @@ class SimVehicle:
             reached = step[2]
             if float(np.linalg.norm(target - np.asarray(pos))) >= MIN_LEG_M:
                 seq = self.current_seq if self._origin == "mission" else -1
+                if not self.in_fence(target):
+                    # Never computed: a leg's length sizes simulate_flight's arrays.
+                    self._refuse_leg(t, pos, f"a leg to {_fmt(target)} m leaves the geofence")
+                    return True
                 try:
                     self._segment = self._leg(t, np.asarray(pos), target, seq)
                 except FlightDiverged as exc:
-                    self._refuse_leg(t, pos, exc)
+                    reason = str(diverged_error(self.params, "a leg", exc))
+                    self._refuse_leg(t, pos, reason)
                     return True
                 if self.landed:
                     self._events.append(TookOff(t))
@@ -496,12 +553,12 @@ class SimVehicle:
             return False
         raise AssertionError(f"unknown step {step}")  # pragma: no cover
 
-    def _refuse_leg(self, t: float, pos: tuple[float, float, float], exc: FlightDiverged) -> None:
-        """Stay at ``pos`` and drop the plan: a diverged leg is not flown (nor a crash)."""
+    def _refuse_leg(self, t: float, pos: tuple[float, float, float], reason: str) -> None:
+        """Stay at ``pos`` and drop the plan: a refused leg is not flown (nor a crash)."""
         self._steps.clear()
         self._pending_action = None
         self.mission_active = False
-        self._events.append(LegRefused(t, str(diverged_error(self.params, "a leg", exc))))
+        self._events.append(LegRefused(t, reason))
         self._segment = self._idle(t, pos)
 
     def _complete(self, t: float) -> None:
@@ -640,6 +697,10 @@ class SimVehicle:
             "energy_j": np.concatenate(log.energy_j),
             "seq": np.concatenate(log.seq),
         }
+
+
+def _fmt(point: np.ndarray) -> str:
+    return "(" + ", ".join(f"{float(v):.6g}" for v in point) + ")"
 
 
 TRAJECTORY_COLUMNS = ("t_s", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_m", "energy_j", "seq")
