@@ -68,6 +68,7 @@ def sim_fleet_argv(
         "--home-lon", f"{lon[0]:.9f}",
         "--home-alt-m", f"{alt[0]:.3f}",
         "--speedup", f"{speedup:g}",
+        "--allow-unsigned",  # (until the launcher passes a key file to the fleet and bridge)
     ]  # fmt: skip
     if scenario is not None:
         argv += ["--params", str(scenario)]  # the vehicles fly the scenario's Params

@@ -226,12 +226,7 @@ class LinkSigner:
         if msg.get_type() == "BAD_DATA":
             return False
         buf = bytes(msg.get_msgbuf())
-        signed = (
-            len(buf) >= _HEADER_LEN_V2 + 2 + SIGNATURE_LEN
-            and buf[0] == _MAGIC_V2
-            and buf[2] & MAVLINK_IFLAG_SIGNED
-        )
-        if not signed or self.key is None:
+        if not is_signed(msg) or self.key is None:
             if self.allow_unsigned:
                 self.counters.unsigned_accepted += 1
                 return True
@@ -257,6 +252,16 @@ class LinkSigner:
         self._timestamp = max(self._timestamp, timestamp)
         self.counters.signed += 1
         return True
+
+
+def is_signed(msg: Any) -> bool:
+    """Whether a parsed message carries a MAVLink 2 signature (not whether it is good)."""
+    buf = msg.get_msgbuf()
+    return bool(
+        len(buf) >= _HEADER_LEN_V2 + 2 + SIGNATURE_LEN
+        and buf[0] == _MAGIC_V2
+        and buf[2] & MAVLINK_IFLAG_SIGNED
+    )
 
 
 def _let_through(mav: Any, msg_id: int) -> bool:

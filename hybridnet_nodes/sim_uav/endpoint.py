@@ -548,10 +548,17 @@ class SimUavEndpoint:
 def _command_key(msg: Any) -> tuple[Any, ...]:
     """What makes two commands the same command (floats by their bits: NaN == NaN)."""
     if msg.get_type() == "COMMAND_LONG":
-        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
-        return ("LONG", int(msg.command), struct.pack("<7d", *p))
-    p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.z)
-    return ("INT", int(msg.command), int(msg.frame), int(msg.x), int(msg.y), struct.pack("<5d", *p))
+        p7 = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        return ("LONG", int(msg.command), struct.pack("<7d", *p7))
+    p5 = (msg.param1, msg.param2, msg.param3, msg.param4, msg.z)
+    return (
+        "INT",
+        int(msg.command),
+        int(msg.frame),
+        int(msg.x),
+        int(msg.y),
+        struct.pack("<5d", *p5),
+    )
 
 
 def _int(value: float, default: int) -> int:

@@ -3,12 +3,23 @@
 One process runs one vehicle, or ``--fleet M`` vehicles (system ids ``sysid .. sysid+M-1``
 on ports ``base_port .. base_port+M-1``), in a single select loop that sleeps until the
 next telemetry message or protocol timeout is due. Every link is loopback UDP:
-``udpin:127.0.0.1:P`` listens on P and answers every address that sent to it (pymavlink),
-``udpout:127.0.0.1:P`` sends to P from a loopback port (for a ground station listening on
-P, e.g. MAVSDK's ``udpin://127.0.0.1:P``).
+``udpin:127.0.0.1:P`` listens on P and answers the address of the last *accepted* packet
+(signed with the vehicle's key, or unsigned from the ground station's system id when
+``--allow-unsigned``), ``udpout:127.0.0.1:P`` sends to P from a loopback port (for a ground
+station listening on P, e.g. MAVSDK's ``udpin://127.0.0.1:P``).
 
-Exit codes: 0 after SIGINT / SIGTERM (the packet counters are printed to stderr and the
-trajectory logs written), 2 for a bad argument, 1 when a port cannot be opened.
+Signing (docs/mavlink.md): ``--key-file FILE`` (``hybridnet-mavlink-keys``) gives vehicle
+``s`` the key ``keys[s]``; it signs everything it sends and drops unsigned and badly signed
+packets. ``--allow-unsigned`` also takes unsigned ones (MAVSDK, MAVProxy). One of the two
+is required: unsigned operation is never a default.
+
+Bounded work: at most :data:`MAX_READS` datagrams per link per wakeup (then the other
+links and the telemetry get their turn), a datagram longer than :data:`MAX_DATAGRAM_BYTES`
+is dropped unparsed, and no packet field sizes an allocation or a loop (commands and
+uploads are checked against the vehicle's envelope, SimVehicle refuses a leg outside it).
+
+Exit codes: 0 after SIGINT / SIGTERM (the packet and signing counters are printed to stderr
+and the trajectory logs written), 2 for a bad argument, 1 when a port cannot be opened.
 """
 
 from __future__ import annotations
@@ -30,50 +41,115 @@ from hybridnet_core.errors import ScenarioError
 from hybridnet_core.params import Params
 from hybridnet_nodes.mavlink.adapter import (
     AUTOPILOT_COMPONENT_ID,
+    GCS_SYSTEM_ID,
     MissionResult,
     check_loopback,
     connect,
+    mavlink,
 )
 from hybridnet_nodes.mavlink.mission_server import DEFAULT_CAPACITY, MissionServer
+from hybridnet_nodes.mavlink.signing import KeyFileError, LinkSigner, is_signed, load_key_file
 from hybridnet_nodes.sim_uav.endpoint import SimUavEndpoint
-from hybridnet_nodes.sim_uav.vehicle import TRAJECTORY_COLUMNS, SimVehicle
+from hybridnet_nodes.sim_uav.vehicle import DEFAULT_GEOFENCE_M, TRAJECTORY_COLUMNS, SimVehicle
 
 PROG = "hybridnet-sim-uav"
 #: The loop never sleeps longer than this, s (a signal is noticed within it).
 MAX_SLEEP_S = 0.1
 #: Datagrams read from one link per wakeup before the others get their turn.
 MAX_READS = 64
+#: A longer datagram is dropped unparsed (a MAVLink 2 packet is at most 280 bytes; a few of
+#: them may share a datagram).
+MAX_DATAGRAM_BYTES = 2048
+#: The geofence radius may not be set beyond this, m: it bounds a leg's computation.
+MAX_GEOFENCE_M = 50_000.0
 
 
 class Link:
     """One vehicle's UDP link; outgoing packets may be dropped (the ``--drop-rate`` fault).
+
+    Every incoming packet goes through ``signer`` (a :class:`LinkSigner`); only accepted
+    ones are returned (and pymavlink BAD_DATA for malformed bytes, to be counted). A
+    ``udpin`` link replies to the address of the last packet that is *trusted*: signed
+    with our key, or unsigned from ``gcs_system_id`` when unsigned packets are allowed.
+    (pymavlink's own udpin connection answers every address it ever heard from, so one
+    spoofed datagram would add a listener for good; we read the socket ourselves.)
 
     The MAVLink sequence number advances for a dropped packet too, so that the ground
     station can see the loss.
     """
 
     def __init__(
-        self, url: str, system_id: int, drop_rate: float = 0.0, seed: int | None = None
+        self,
+        url: str,
+        system_id: int,
+        signer: LinkSigner,
+        gcs_system_id: int = GCS_SYSTEM_ID,
+        drop_rate: float = 0.0,
+        seed: int | None = None,
     ) -> None:
         self.url = url
         # connect() checks the loopback rule and binds a udpout socket to 127.0.0.1.
         self.conn = connect(url, system_id, AUTOPILOT_COMPONENT_ID, field="--connection")
+        self.listening = url.strip().startswith("udpin:")
+        self.signer = signer
+        self.gcs_system_id = gcs_system_id
+        signer.attach(self.conn.mav)
+        # A parser of our own, reset for every datagram: a datagram's leftover bytes must
+        # not prefix the next sender's packet.
+        self.rx = mavlink.MAVLink(None, system_id, AUTOPILOT_COMPONENT_ID)
+        self.rx.robust_parsing = True
+        signer.attach(self.rx)
+        self.reply_to: tuple[str, int] | None = (
+            None if self.listening else self.conn.destination_addr
+        )
         self.drop_rate = drop_rate
         self.rng = random.Random(seed)
         self.dropped = 0
+        self.oversize = 0  # datagrams longer than MAX_DATAGRAM_BYTES
+        self.unaddressed = 0  # packets not sent: nobody trusted has spoken to us yet
 
     def fileno(self) -> int:
         return int(self.conn.port.fileno())
 
     def read(self) -> list[Any]:
-        """The messages of the datagrams waiting (pymavlink BAD_DATA for malformed ones)."""
+        """The accepted messages of the datagrams waiting (at most :data:`MAX_READS`)."""
         out: list[Any] = []
+        sock = self.conn.port
         for _ in range(MAX_READS):
-            data = self.conn.recv()
-            if not data:
+            try:
+                data, addr = sock.recvfrom(MAX_DATAGRAM_BYTES + 1)
+            except (BlockingIOError, InterruptedError):
                 break
-            out += self.conn.mav.parse_buffer(data) or []
+            except OSError:  # e.g. ECONNREFUSED of an earlier send on loopback
+                continue
+            if len(data) > MAX_DATAGRAM_BYTES:
+                self.oversize += 1
+                continue
+            for msg in self._parse(data):
+                if msg.get_type() == "BAD_DATA":
+                    out.append(msg)
+                elif self.signer.accept(msg):
+                    if self.listening and self._trusted(msg):
+                        self.reply_to = addr
+                    out.append(msg)
         return out
+
+    def _parse(self, data: bytes) -> list[Any]:
+        rx = self.rx
+        rx.buf = bytearray()
+        rx.buf_index = 0
+        rx.expected_length = mavlink.HEADER_LEN_V1 + 2
+        rx.have_prefix_error = False
+        msgs = rx.parse_buffer(data) or []
+        if rx.buf_len() > 0:  # a truncated packet at the end: malformed
+            msgs.append(mavlink.MAVLink_bad_data(rx.buf[rx.buf_index :], "truncated"))
+        return msgs
+
+    def _trusted(self, msg: Any) -> bool:
+        """May ``msg`` (accepted by the signer) set our reply address?"""
+        if self.signer.key is not None and is_signed(msg):
+            return True  # accept() verified the signature
+        return bool(msg.get_srcSystem() == self.gcs_system_id)
 
     def send(self, msgs: Sequence[Any]) -> None:
         mav = self.conn.mav
@@ -83,7 +159,13 @@ class Link:
             if self.drop_rate > 0 and self.rng.random() < self.drop_rate:
                 self.dropped += 1
                 continue
-            self.conn.write(buf)
+            if self.reply_to is None:
+                self.unaddressed += 1
+                continue
+            try:
+                self.conn.port.sendto(buf, self.reply_to)
+            except OSError:  # nobody listening there (yet): as UDP goes, lost
+                pass
 
     def close(self) -> None:
         self.conn.close()
@@ -137,6 +219,29 @@ def build_parser() -> argparse.ArgumentParser:
         "--reject-upload",
         default=None,
         help="fault: answer uploads with this MAV_MISSION_RESULT (e.g. NO_SPACE)",
+    )
+    p.add_argument(
+        "--key-file",
+        type=Path,
+        default=None,
+        help="MAVLink 2 signing keys (hybridnet-mavlink-keys); vehicle s uses the key of s",
+    )
+    p.add_argument(
+        "--allow-unsigned",
+        action="store_true",
+        help="also accept unsigned packets (MAVSDK, MAVProxy); needed without --key-file",
+    )
+    p.add_argument(
+        "--gcs-sysid",
+        type=int,
+        default=GCS_SYSTEM_ID,
+        help=f"the ground station's system id: the only one obeyed (default {GCS_SYSTEM_ID})",
+    )
+    p.add_argument(
+        "--geofence-m",
+        type=float,
+        default=DEFAULT_GEOFENCE_M,
+        help=f"geofence radius around home, m (default {DEFAULT_GEOFENCE_M:g})",
     )
     return p
 
@@ -198,6 +303,26 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
             a.params_obj = load_scenario(a.params).params
         except ScenarioError as exc:
             bad("--params", str(a.params), str(exc))
+    if not 1 <= a.gcs_sysid <= 255:
+        bad("--gcs-sysid", a.gcs_sysid, "must be in 1..255")
+    if not (math.isfinite(a.geofence_m) and 0 < a.geofence_m <= MAX_GEOFENCE_M):
+        bad("--geofence-m", a.geofence_m, f"must be in (0, {MAX_GEOFENCE_M:g}]")
+    a.keys = {}
+    if a.key_file is None:
+        if not a.allow_unsigned:
+            parser.error(
+                "--key-file: missing; pass --key-file FILE (make one with "
+                "hybridnet-mavlink-keys) or --allow-unsigned to run without signing"
+            )
+    else:
+        try:
+            keys = load_key_file(a.key_file)
+        except KeyFileError as exc:
+            bad("--key-file", str(a.key_file), str(exc))
+        missing = [s for s in range(a.sysid, a.sysid + a.fleet) if s not in keys]
+        if missing:
+            bad("--key-file", str(a.key_file), f"no key for system id {missing[0]}")
+        a.keys = keys
     return a
 
 
@@ -235,7 +360,10 @@ def run(args: argparse.Namespace) -> int:
     links: list[Link] = []
     try:
         for i, url in enumerate(args.urls):
-            links.append(Link(url, args.sysid + i, args.drop_rate, args.seed + i))
+            sysid = args.sysid + i
+            signer = LinkSigner(args.keys.get(sysid), allow_unsigned=args.allow_unsigned)
+            link = Link(url, sysid, signer, args.gcs_sysid, args.drop_rate, args.seed + i)
+            links.append(link)
     except OSError as exc:
         print(f"{PROG}: cannot open {args.urls[len(links)]}: {exc}", file=sys.stderr)
         for link in links:
@@ -244,12 +372,15 @@ def run(args: argparse.Namespace) -> int:
     for i in range(args.fleet):
         vehicle = SimVehicle(
             args.home_lat, args.home_lon, args.home_alt_m, args.params_obj,
-            record=args.trajectory_log is not None,
+            record=args.trajectory_log is not None, geofence_m=args.geofence_m,
         )  # fmt: skip
-        server = MissionServer(capacity=args.capacity, reject_upload=args.reject_upload)
+        server = MissionServer(
+            capacity=args.capacity, reject_upload=args.reject_upload,
+            validate=vehicle.validate_item,
+        )  # fmt: skip
         uav = SimUavEndpoint(
             vehicle, system_id=args.sysid + i, speedup=args.speedup, start_wall=start,
-            server=server, heartbeat_stop_s=args.heartbeat_stop_s,
+            server=server, gcs_system_id=args.gcs_sysid, heartbeat_stop_s=args.heartbeat_stop_s,
             log=_log if args.verbose else None,
         )  # fmt: skip
         uavs.append(uav)
@@ -260,34 +391,48 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    signing = f"signed, keys {args.key_file}" if args.key_file is not None else "unsigned"
+    if args.key_file is not None and args.allow_unsigned:
+        signing += ", unsigned allowed"
     print(
         f"{PROG}: {args.fleet} vehicle(s), sysid {args.sysid}.., {', '.join(args.urls)}, "
-        f"speedup {args.speedup:g}",
+        f"speedup {args.speedup:g}, {signing}, GCS sysid {args.gcs_sysid}",
         file=sys.stderr,
         flush=True,
     )
     by_fd = {link.fileno(): (link, uav) for link, uav in zip(links, uavs, strict=True)}
+    turn = 0
     while not stop:
         now = time.monotonic()
         deadline = min(u.next_deadline() for u in uavs)
         timeout = min(max(deadline - now, 0.0), MAX_SLEEP_S)
         ready, _, _ = select.select(list(by_fd), [], [], timeout)
-        now = time.monotonic()
-        for fd in ready:
+        # Every ready link gets one batch of MAX_READS per wakeup, starting with a
+        # different one each time: a flooded link cannot starve the others nor the ticks.
+        turn = (turn + 1) % len(links)
+        k = turn % len(ready) if ready else 0
+        for fd in ready[k:] + ready[:k]:
             link, uav = by_fd[fd]
             for msg in link.read():
-                link.send(uav.receive(msg, now))
+                link.send(uav.receive(msg, time.monotonic()))
+        now = time.monotonic()
         for link, uav in zip(links, uavs, strict=True):
             link.send(uav.tick(now))
     end = time.monotonic()
     for link, uav in zip(links, uavs, strict=True):
         uav.vehicle.advance(uav.sim_time(end))
         c = uav.counters
+        g = link.signer.counters
         print(
             f"{PROG}: sysid {uav.system_id}: received {c.received} (foreign target "
             f"{c.foreign_target}, other component {c.other_component}, malformed "
-            f"{c.malformed}), sent {c.sent - link.dropped} (dropped {link.dropped}, "
-            f"silenced {c.silenced}), uploads {uav.server.counters.uploads_accepted}",
+            f"{c.malformed}, not from the GCS {c.not_from_gcs}, retransmissions "
+            f"{c.retransmissions}), sent {c.sent - link.dropped - link.unaddressed} (dropped "
+            f"{link.dropped}, silenced {c.silenced}, no GCS address yet {link.unaddressed}), "
+            f"uploads {uav.server.counters.uploads_accepted}; signing: signed {g.signed}, "
+            f"unsigned accepted {g.unsigned_accepted}, unsigned dropped {g.unsigned_dropped}, "
+            f"bad signature {g.bad_signature}, replayed {g.replayed}, oversize datagrams "
+            f"{link.oversize}",
             file=sys.stderr,
         )
         if args.trajectory_log is not None:

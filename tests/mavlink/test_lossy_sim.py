@@ -33,7 +33,8 @@ def test_100_items_through_20_percent_loss_each_way(seed: int) -> None:
     port = free_loopback_port_block()
     sim = subprocess.Popen(
         [str(SIM), "--sysid", "1", "--connection", f"udpin:127.0.0.1:{port}",
-         "--home-lat", "34.3", "--home-lon", "-118.2", "--home-alt-m", "500", "--capacity", "1000"],
+         "--home-lat", "34.3", "--home-lon", "-118.2", "--home-alt-m", "500", "--capacity", "1000",
+         "--allow-unsigned"],  # (VehicleLink does not sign yet: unsigned from sysid 255)
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:

@@ -23,6 +23,7 @@ from hybridnet_nodes.mavlink.adapter import (
     free_loopback_port_block,
     mavlink,
 )
+from hybridnet_nodes.mavlink.signing import LinkSigner, generate_key_file, load_key_file
 
 SIM_UAV = Path(sys.executable).with_name("hybridnet-sim-uav")
 
@@ -45,6 +46,13 @@ def five_items() -> tuple[list[MissionItem], np.ndarray]:
         items.append(MissionItem.waypoint(k + 1, lat[k], lon[k], alt[k], hold_s=hold))
     items.append(MissionItem(seq=4, frame=Frame.MISSION, command=Command.NAV_RETURN_TO_LAUNCH))
     return items, pts
+
+
+def make_keys(directory: Path, sysids: range = range(1, 9)) -> tuple[Path, dict[int, bytes]]:
+    """A fresh key file in ``directory`` for ``sysids``; its path and keys."""
+    path = directory / "mavlink-keys.json"
+    generate_key_file(path, list(sysids), overwrite=True)
+    return path, load_key_file(path)
 
 
 def free_udp_ports(n: int = 1) -> int:
@@ -82,11 +90,19 @@ def stop(proc: subprocess.Popen, sig: int = signal.SIGTERM) -> tuple[int, str]:
 
 
 class Gcs:
-    """A plain pymavlink link to one simulated vehicle (system ``target``)."""
+    """A plain pymavlink link to one simulated vehicle (system ``target``).
 
-    def __init__(self, port: int, target: int = 1) -> None:
-        self.conn = connect(f"udpout:127.0.0.1:{port}", 255, 190)  # bound to 127.0.0.1
+    With ``key``, everything sent is signed and only messages with a good signature are
+    taken (the vehicle must sign); without, unsigned.
+    """
+
+    def __init__(
+        self, port: int, target: int = 1, key: bytes | None = None, sysid: int = 255
+    ) -> None:
+        self.conn = connect(f"udpout:127.0.0.1:{port}", sysid, 190)  # bound to 127.0.0.1
         self.mav = self.conn.mav
+        self.signer = LinkSigner(key, allow_unsigned=key is None)
+        self.signer.attach(self.mav)
         self.target = target
         self.seen: list[Any] = []  # every message received, in order
 
@@ -104,7 +120,9 @@ class Gcs:
             msg = self.conn.recv_match(blocking=True, timeout=min(0.2, end - time.monotonic()))
             if msg is None:
                 continue
-            if msg.get_type() != "BAD_DATA" and msg.get_srcSystem() == self.target:
+            if msg.get_type() == "BAD_DATA" or not self.signer.accept(msg):
+                continue
+            if msg.get_srcSystem() == self.target:
                 self.seen.append(msg)
                 if msg.get_type() in types and (cond is None or cond(msg)):
                     return msg

@@ -72,7 +72,9 @@ def test_mavproxy_uploads_and_reads_back_the_mission(tmp_path: Path) -> None:
     state = tmp_path / "mavproxy"
     state.mkdir()
     out = tmp_path / "mavproxy.out"
-    with sim_uav("--connection", f"udpout:127.0.0.1:{port}", "--speedup", "50") as proc:
+    # MAVProxy does not sign: unsigned packets from its system id (255) are allowed.
+    interop = ["--allow-unsigned", "--gcs-sysid", "255"]
+    with sim_uav("--connection", f"udpout:127.0.0.1:{port}", "--speedup", "50", *interop) as proc:
         cmd = [
             sys.executable, str(MAVPROXY), "--master", f"udpin:127.0.0.1:{port}",
             "--target-system", "1", "--target-component", "1", "--default-modules", "wp",

@@ -85,10 +85,16 @@ def wait_for(cond, timeout: float = 5.0, step: float = 0.1):
     return cond()
 
 
+#: MAVSDK's system id as a ComponentType.GROUND_STATION.
+MAVSDK_GCS_SYSID = 245
+
+
 def test_mavsdk_connects_uploads_downloads_and_reads_position() -> None:
     port = free_udp_ports()
     before = set(sockets_of("self"))
     args = ["--connection", f"udpout:127.0.0.1:{port}", "--speedup", "50", "--sysid", "2"]
+    # MAVSDK does not sign here; as a ground station it is system 245.
+    args += ["--allow-unsigned", "--gcs-sysid", str(MAVSDK_GCS_SYSID)]
     with sim_uav(*args) as proc:
         drone = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         try:

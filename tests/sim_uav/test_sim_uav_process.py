@@ -18,7 +18,17 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sim_uav_gcs import HOME, HOME_ARGS, SIM_UAV, Gcs, five_items, free_udp_ports, sim_uav, stop
+from sim_uav_gcs import (
+    HOME,
+    HOME_ARGS,
+    SIM_UAV,
+    Gcs,
+    five_items,
+    free_udp_ports,
+    make_keys,
+    sim_uav,
+    stop,
+)
 
 from hybridnet_nodes.mavlink.adapter import (
     Command,
@@ -26,17 +36,25 @@ from hybridnet_nodes.mavlink.adapter import (
     MissionResult,
     mavlink,
 )
+from hybridnet_nodes.mavlink.signing import LinkSigner
 from hybridnet_nodes.sim_uav.main import parse_args
 
 PASS_M = 0.5  # the tuned controller's arrival accuracy (tests/core/planning)
 
 
-def test_gcs_uploads_downloads_and_flies_a_mission(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def keys(tmp_path_factory: pytest.TempPathFactory) -> tuple[list[str], dict[int, bytes]]:
+    """``--key-file FILE`` of a fresh key file for sysids 1..8, and the keys."""
+    path, keys = make_keys(tmp_path_factory.mktemp("keys"))
+    return ["--key-file", str(path)], keys
+
+
+def test_gcs_uploads_downloads_and_flies_a_mission(tmp_path: Path, keys) -> None:
     port = free_udp_ports()
     log = tmp_path / "flown.csv"
     args = ["--sysid", "3", "--connection", f"udpin:127.0.0.1:{port}", "--speedup", "50"]
-    with sim_uav(*args, *HOME_ARGS, "--trajectory-log", str(log)) as proc:
-        gcs = Gcs(port, target=3)
+    with sim_uav(*args, *keys[0], *HOME_ARGS, "--trajectory-log", str(log)) as proc:
+        gcs = Gcs(port, target=3, key=keys[1][3])
         try:
             hb = gcs.connect()
             assert hb.type == mavlink.MAV_TYPE_QUADROTOR
@@ -86,6 +104,7 @@ def test_gcs_uploads_downloads_and_flies_a_mission(tmp_path: Path) -> None:
         code, err = stop(proc, signal.SIGINT)
     assert code == 0, err
     assert "sysid 3: received" in err
+    assert "unsigned dropped 0, bad signature 0, replayed 0" in err
     table = np.genfromtxt(log, delimiter=",", names=True)
     xyz = np.column_stack([table["x_m"], table["y_m"], table["z_m"]])
     for p in pts:
@@ -94,11 +113,11 @@ def test_gcs_uploads_downloads_and_flies_a_mission(tmp_path: Path) -> None:
     assert np.all(np.diff(table["energy_j"]) >= -1e-9) and table["energy_j"][-1] > 0
 
 
-def test_heartbeat_stop_fault_silences_the_vehicle() -> None:
+def test_heartbeat_stop_fault_silences_the_vehicle(keys) -> None:
     port = free_udp_ports()
-    args = ["--connection", f"udpin:127.0.0.1:{port}", "--speedup", "50"]
+    args = ["--connection", f"udpin:127.0.0.1:{port}", "--speedup", "50", *keys[0]]
     with sim_uav(*args, "--heartbeat-stop-s", "2.5") as proc:
-        gcs = Gcs(port)
+        gcs = Gcs(port, key=keys[1][1])
         try:
             gcs.connect()
             assert gcs.recv("GLOBAL_POSITION_INT", 2.0) is not None  # alive: streaming
@@ -117,11 +136,11 @@ def test_heartbeat_stop_fault_silences_the_vehicle() -> None:
     assert "silenced" in err and "silenced 0)" not in err
 
 
-def test_reject_upload_fault_answers_with_that_result() -> None:
+def test_reject_upload_fault_answers_with_that_result(keys) -> None:
     port = free_udp_ports()
-    args = ["--connection", f"udpin:127.0.0.1:{port}", "--speedup", "50"]
+    args = ["--connection", f"udpin:127.0.0.1:{port}", "--speedup", "50", *keys[0]]
     with sim_uav(*args, "--reject-upload", "NO_SPACE") as proc:
-        gcs = Gcs(port)
+        gcs = Gcs(port, key=keys[1][1])
         try:
             gcs.connect()
             assert gcs.upload(five_items()[0]) == MissionResult.NO_SPACE
@@ -132,10 +151,11 @@ def test_reject_upload_fault_answers_with_that_result() -> None:
     assert code == 0, err
 
 
-def test_foreign_and_malformed_packets_are_ignored_and_counted() -> None:
+def test_foreign_and_malformed_packets_are_ignored_and_counted(keys) -> None:
     port = free_udp_ports()
-    with sim_uav("--connection", f"udpin:127.0.0.1:{port}", "--speedup", "50") as proc:
-        gcs = Gcs(port)
+    args = ["--connection", f"udpin:127.0.0.1:{port}", "--speedup", "50", *keys[0]]
+    with sim_uav(*args) as proc:
+        gcs = Gcs(port, key=keys[1][1])
         try:
             gcs.connect()
             # a command for system 7: no answer
@@ -145,6 +165,11 @@ def test_foreign_and_malformed_packets_are_ignored_and_counted() -> None:
             msg = mavlink.MAVLink_command_long_message(
                 1, 1, Command.COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
             )
+            buf = bytearray(msg.pack(gcs.mav))
+            buf[-15] ^= 0xFF  # (the CRC: a signed packet ends with its 13-byte signature)
+            gcs.conn.write(bytes(buf))
+            assert gcs.recv("COMMAND_ACK", 1.0) is None
+            # nor with a broken signature
             buf = bytearray(msg.pack(gcs.mav))
             buf[-1] ^= 0xFF
             gcs.conn.write(bytes(buf))
@@ -163,14 +188,14 @@ def test_foreign_and_malformed_packets_are_ignored_and_counted() -> None:
             gcs.close()
         code, err = stop(proc)
     assert code == 0, err
-    assert "foreign target 1," in err and "malformed 1)" in err
+    assert "foreign target 1," in err and "malformed 1," in err and "bad signature 1," in err
 
 
-def test_fleet_mode_serves_one_vehicle_per_port(tmp_path: Path) -> None:
+def test_fleet_mode_serves_one_vehicle_per_port(tmp_path: Path, keys) -> None:
     base = free_udp_ports(3)
     args = ["--fleet", "3", "--connection", f"udpin:127.0.0.1:{base}", "--speedup", "50"]
-    with sim_uav(*args, "--trajectory-log", str(tmp_path / "traj.npz")) as proc:
-        links = [Gcs(base + i, target=i + 1) for i in range(3)]
+    with sim_uav(*args, *keys[0], "--trajectory-log", str(tmp_path / "traj.npz")) as proc:
+        links = [Gcs(base + i, target=i + 1, key=keys[1][i + 1]) for i in range(3)]
         try:
             for i, gcs in enumerate(links):
                 hb = gcs.connect()
@@ -190,16 +215,21 @@ def test_fleet_mode_serves_one_vehicle_per_port(tmp_path: Path) -> None:
             assert np.all(log["energy_j"] == 0.0) and set(log.files) >= {"lat_deg", "seq"}
 
 
-def test_udpout_reaches_a_listening_ground_station() -> None:
+def test_udpout_reaches_a_listening_ground_station(keys) -> None:
     port = free_udp_ports()
+    signer = LinkSigner(keys[1][1])
+    rx = mavlink.MAVLink(None)
+    signer.attach(rx)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         sock.bind(("127.0.0.1", port))
         sock.settimeout(5.0)
-        with sim_uav("--connection", f"udpout:127.0.0.1:{port}", "--speedup", "50") as proc:
+        args = ["--connection", f"udpout:127.0.0.1:{port}", "--speedup", "50", *keys[0]]
+        with sim_uav(*args) as proc:
             data, addr = sock.recvfrom(4096)
             assert addr[0] == "127.0.0.1"
-            msgs = mavlink.MAVLink(None).parse_buffer(data)
+            msgs = rx.parse_buffer(data)
             assert msgs and msgs[0].get_srcSystem() == 1
+            assert signer.accept(msgs[0])  # signed with sysid 1's key
             code, err = stop(proc)
     assert code == 0, err
 
@@ -216,6 +246,13 @@ def test_udpout_reaches_a_listening_ground_station() -> None:
         (["--reject-upload", "MAYBE"], "--reject-upload"),
         (["--speedup", "fast"], "--speedup"),
         (["--params", "/nonexistent/scenario.yaml"], "--params"),
+        (["--allow-unsigned", "--gcs-sysid", "0"], "--gcs-sysid=0"),
+        (["--allow-unsigned", "--gcs-sysid", "256"], "--gcs-sysid=256"),
+        (["--allow-unsigned", "--geofence-m", "-1"], "--geofence-m=-1.0"),
+        (["--allow-unsigned", "--geofence-m", "nan"], "--geofence-m=nan"),
+        (["--allow-unsigned", "--geofence-m", "1e9"], "--geofence-m=1000000000.0"),
+        (["--key-file", "/nonexistent/keys.json"], "--key-file='/nonexistent/keys.json'"),
+        ([], "--key-file: missing; pass --key-file FILE"),
     ],
 )
 def test_bad_arguments_exit_2_naming_the_option(
@@ -225,6 +262,34 @@ def test_bad_arguments_exit_2_naming_the_option(
         parse_args(args)
     assert exc.value.code == 2
     assert named in capsys.readouterr().err
+
+
+def test_key_file_must_be_private_and_hold_every_vehicle(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path, _ = make_keys(tmp_path, range(1, 3))
+    a = parse_args(["--key-file", str(path), "--fleet", "2"])
+    assert sorted(a.keys) == [1, 2] and not a.allow_unsigned
+    with pytest.raises(SystemExit) as exc:
+        parse_args(["--key-file", str(path), "--fleet", "3"])
+    assert exc.value.code == 2
+    assert "no key for system id 3" in capsys.readouterr().err
+    path.chmod(0o644)
+    with pytest.raises(SystemExit) as exc:
+        parse_args(["--key-file", str(path)])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert f"--key-file='{path}'" in err and "chmod 600" in err
+
+
+def test_no_key_file_nor_allow_unsigned_refuses_to_start() -> None:
+    port = free_udp_ports()
+    run = subprocess.run(
+        [str(SIM_UAV), "--connection", f"udpin:127.0.0.1:{port}"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert run.returncode == 2
+    assert "--key-file" in run.stderr and "--allow-unsigned" in run.stderr
 
 
 def test_bad_argument_exit_code_of_the_process() -> None:
@@ -237,7 +302,7 @@ def test_bad_argument_exit_code_of_the_process() -> None:
 
 def test_drop_rate_fault_loses_outgoing_packets_visibly() -> None:
     port = free_udp_ports()
-    args = ["--connection", f"udpin:127.0.0.1:{port}", "--speedup", "50"]
+    args = ["--connection", f"udpin:127.0.0.1:{port}", "--speedup", "50", "--allow-unsigned"]
     with sim_uav(*args, "--drop-rate", "0.5", "--seed", "3") as proc:
         gcs = Gcs(port)
         try:
@@ -252,15 +317,15 @@ def test_drop_rate_fault_loses_outgoing_packets_visibly() -> None:
     seqs = [m.get_seq() for m in gcs.seen]
     gaps = [(b - a) % 256 for a, b in itertools.pairwise(seqs)]
     assert sum(gaps) / len(gaps) > 1.5  # ~2 at a drop rate of 0.5, 1 without loss
-    assert "dropped 0," not in err
+    assert "(dropped 0," not in err
 
 
 def test_params_come_from_a_scenario_file(tmp_path: Path) -> None:
     scenario = tmp_path / "scenario.yaml"
     scenario.write_text("params:\n  e_max_j: 123000.0\n  flight_dt_s: 0.01\n")
-    a = parse_args(["--params", str(scenario)])
+    a = parse_args(["--params", str(scenario), "--allow-unsigned"])
     assert a.params_obj.e_max_j == 123000.0 and a.params_obj.flight_dt_s == 0.01
     bad = tmp_path / "bad.yaml"
     bad.write_text("params:\n  e_max_j: -1\n")
     with pytest.raises(SystemExit):
-        parse_args(["--params", str(bad)])
+        parse_args(["--params", str(bad), "--allow-unsigned"])
