@@ -285,6 +285,66 @@ def test_validate_item() -> None:
     assert validate_item(takeoff_local) == MissionResult.UNSUPPORTED_FRAME
 
 
+HOME = (34.3, -118.2, 500.0)
+ENVELOPE: dict[str, Any] = {"home": HOME, "ceiling_m": 4000.0, "geofence_m": 10_000.0}
+
+
+@pytest.mark.parametrize(
+    ("lat", "lon", "alt", "result"),
+    [
+        (34.3 + 0.089, -118.2, 600.0, MissionResult.ACCEPTED),  # 9.9 km north
+        (34.3 - 0.091, -118.2, 600.0, MissionResult.INVALID_PARAM5_X),  # 10.1 km south
+        (34.3, -118.2 + 0.107, 600.0, MissionResult.ACCEPTED),  # 9.8 km east
+        (34.3, -118.2 - 0.112, 600.0, MissionResult.INVALID_PARAM6_Y),  # 10.3 km west
+        (34.3 + 0.07, -118.2 + 0.08, 600.0, MissionResult.INVALID_PARAM6_Y),  # 10.4 km NE
+        (34.3 + 9.0, -118.2, 600.0, MissionResult.INVALID_PARAM5_X),  # 1000 km north
+        (34.3, -118.2, 4500.0, MissionResult.ACCEPTED),  # the ceiling itself
+        (34.3, -118.2, 4500.5, MissionResult.INVALID_PARAM7),
+        (34.3, -118.2, 3e38, MissionResult.INVALID_PARAM7),
+    ],
+)
+def test_validate_item_envelope(lat: float, lon: float, alt: float, result: MissionResult) -> None:
+    item = MissionItem.waypoint(0, lat, lon, alt)
+    assert validate_item(item, **ENVELOPE) == result
+    assert validate_item(item) == MissionResult.ACCEPTED  # no home: no envelope
+
+
+def test_validate_item_non_finite_fields_and_takeoff_in_place() -> None:
+    from dataclasses import replace
+
+    good = MissionItem.waypoint(0, 34.3, -118.2, 520.0)
+    assert validate_item(replace(good, z=float("nan")), **ENVELOPE) == MissionResult.INVALID_PARAM7
+    assert validate_item(replace(good, param1=float("nan"))) == MissionResult.INVALID_PARAM1
+    assert validate_item(replace(good, param3=float("inf"))) == MissionResult.INVALID_PARAM3
+    assert validate_item(replace(good, param4=float("nan"))) == MissionResult.ACCEPTED
+    # A take-off without a position (lat = lon = 0) climbs at home: no fence check ...
+    climb = MissionItem(seq=0, frame=Frame.GLOBAL_INT, command=Command.NAV_TAKEOFF, z=530.0)
+    assert validate_item(climb, **ENVELOPE) == MissionResult.ACCEPTED
+    # ... but its altitude is still under the ceiling, and a position is fenced.
+    assert validate_item(replace(climb, z=5000.0), **ENVELOPE) == MissionResult.INVALID_PARAM7
+    far = replace(climb, x=round(36.0 * 1e7), y=round(-118.2 * 1e7))
+    assert validate_item(far, **ENVELOPE) == MissionResult.INVALID_PARAM5_X
+
+
+def test_upload_refused_by_the_envelope_keeps_the_old_mission() -> None:
+    srv = MissionServer(validate=lambda item: validate_item(item, **ENVELOPE))
+    srv.set_items(items(2))
+    old = srv.items
+    far = MissionItem.waypoint(1, 40.0, -118.2, 520.0)
+    replay(
+        srv,
+        [
+            (0.0, ">", count(2)),
+            req(0),
+            (0.1, ">", item_msg(items(1)[0])),
+            req(1),
+            (0.2, ">", item_msg(far)),
+            ack(MissionResult.INVALID_PARAM5_X),
+        ],
+    )
+    assert srv.items == old and srv.counters.uploads_failed == 1
+
+
 def test_download_answers_every_request_and_marks_the_current_item() -> None:
     srv = MissionServer()
     mission = items(3)

@@ -9,7 +9,13 @@ from hybridnet_core.params import Params
 from hybridnet_core.planning.flight import simulate_flight
 from hybridnet_core.simulation import flown_energy_j
 from hybridnet_core.uav_models import UavModels
-from hybridnet_nodes.mavlink.adapter import Command, CommandResult, Frame, MissionItem
+from hybridnet_nodes.mavlink.adapter import (
+    Command,
+    CommandResult,
+    Frame,
+    MissionItem,
+    MissionResult,
+)
 from hybridnet_nodes.sim_uav.vehicle import (
     AUTO,
     GUIDED,
@@ -240,7 +246,7 @@ def test_same_item_in_a_new_mission_and_same_mode_leave_a_hold_alone() -> None:
     v.set_mission(items)
     v.arm()
     v.start_mission()
-    events = []
+    events: list = []
     while not any(isinstance(e, ItemReached) and e.seq == 1 for e in events):
         events += v.advance(v.t_s + 0.5)
     assert not v.in_leg and v.current_seq == 1  # holding 8 s at waypoint 1
@@ -273,3 +279,58 @@ def test_a_leg_outside_the_envelope_is_refused_and_the_vehicle_carries_on() -> N
     # It keeps serving: a command is still obeyed (a vertical leg stays inside the bound).
     assert v.land() == CommandResult.ACCEPTED
     assert any(isinstance(e, Landed) for e in fly(v, until_s=120.0))
+
+
+def test_take_off_above_the_ceiling_is_denied_whatever_the_state() -> None:
+    v = SimVehicle(*HOME)
+    ceiling = v.params.uav_ceiling_m
+    assert v.takeoff(HOME[2] + ceiling + 1.0) == CommandResult.DENIED  # even disarmed
+    v.arm()
+    for alt in (1e9, 2e5, float("nan"), float("inf"), HOME[2] + ceiling + 1.0):
+        assert v.takeoff(alt) == CommandResult.DENIED
+        assert not v.in_leg and v.landed
+
+
+def test_a_leg_outside_the_geofence_is_refused_without_computing_it() -> None:
+    import time
+
+    v = SimVehicle(*HOME, geofence_m=1000.0)
+    lat, lon, alt = v.frame.to_wgs84(np.array([[0.0, 100.0, 30.0], [0.0, 5000.0, 30.0]]))
+    takeoff = MissionItem(seq=0, frame=Frame.GLOBAL_INT, command=Command.NAV_TAKEOFF, z=530.0)
+    near = MissionItem.waypoint(1, lat[0], lon[0], alt[0])
+    far = MissionItem.waypoint(2, lat[1], lon[1], alt[1])
+    assert v.validate_item(far) == MissionResult.INVALID_PARAM5_X  # what an upload says
+    v.set_mission([takeoff.on_wire(), near, far])  # set directly: past the upload check
+    v.arm()
+    assert v.start_mission() == CommandResult.ACCEPTED
+    t0 = time.perf_counter()
+    events = fly(v, 200.0, 1.0)
+    assert time.perf_counter() - t0 < 5.0
+    refused = [e for e in events if isinstance(e, LegRefused)]
+    assert len(refused) == 1 and "geofence" in refused[0].reason
+    assert [e.seq for e in events if isinstance(e, ItemReached)] == [0, 1]
+    assert not v.mission_active
+    assert np.hypot(*v.sample().position_m[:2]) < 101.0  # it stayed at item 1
+
+
+def test_mission_start_while_flying_it_is_a_no_op() -> None:
+    v = SimVehicle(*HOME)
+    v.set_mission(local_mission(v, [(0.0, 100.0, 30.0, 120.0), *POINTS[1:]]))
+    v.arm()
+    assert v.start_mission() == CommandResult.ACCEPTED
+    fly(v, 40.0)
+    assert v.current_seq == 1 and not v.in_leg  # holding at item 1
+    assert v.start_mission(0) == CommandResult.ACCEPTED
+    events = fly(v, 60.0)
+    assert v.current_seq == 1
+    assert not [e for e in events if isinstance(e, (ItemReached, CurrentChanged))]
+    # paused (GUIDED): MISSION_START starts it again from the item asked for
+    assert v.set_mode(auto=False) == CommandResult.ACCEPTED
+    assert v.start_mission(0) == CommandResult.ACCEPTED and v.mode == AUTO
+    events = fly(v, 61.0)
+    assert CurrentChanged(0, events[0].t_s) in events
+
+
+def test_geofence_must_be_positive() -> None:
+    with pytest.raises(ValueError, match="geofence_m"):
+        SimVehicle(*HOME, geofence_m=0.0)
