@@ -3,10 +3,10 @@
 One process runs one vehicle, or ``--fleet M`` vehicles (system ids ``sysid .. sysid+M-1``
 on ports ``base_port .. base_port+M-1``), in a single select loop that sleeps until the
 next telemetry message or protocol timeout is due. Every link is loopback UDP:
-``udpin:127.0.0.1:P`` listens on P and answers the address of the last *accepted* packet
-(signed with the vehicle's key, or unsigned from the ground station's system id when
-``--allow-unsigned``), ``udpout:127.0.0.1:P`` sends to P from a loopback port (for a ground
-station listening on P, e.g. MAVSDK's ``udpin://127.0.0.1:P``).
+``udpin:127.0.0.1:P`` listens on P and answers the address of the last packet *trusted*:
+from the ground station's system id and signed with the vehicle's key (or, with
+``--allow-unsigned``, accepted unsigned); ``udpout:127.0.0.1:P`` sends to P from a
+loopback port (for a ground station listening on P, e.g. MAVSDK's ``udpin://127.0.0.1:P``).
 
 Signing (docs/mavlink.md): ``--key-file FILE`` (``hybridnet-mavlink-keys``) gives vehicle
 ``s`` the key ``keys[s]``; it signs everything it sends and drops unsigned and badly signed
@@ -69,8 +69,8 @@ class Link:
 
     Every incoming packet goes through ``signer`` (a :class:`LinkSigner`); only accepted
     ones are returned (and pymavlink BAD_DATA for malformed bytes, to be counted). A
-    ``udpin`` link replies to the address of the last packet that is *trusted*: signed
-    with our key, or unsigned from ``gcs_system_id`` when unsigned packets are allowed.
+    ``udpin`` link replies to the address of the last packet that is *trusted*: from
+    ``gcs_system_id`` and signed with our key, or unsigned when unsigned ones are allowed.
     (pymavlink's own udpin connection answers every address it ever heard from, so one
     spoofed datagram would add a listener for good; we read the socket ourselves.)
 
@@ -146,10 +146,16 @@ class Link:
         return msgs
 
     def _trusted(self, msg: Any) -> bool:
-        """May ``msg`` (accepted by the signer) set our reply address?"""
-        if self.signer.key is not None and is_signed(msg):
-            return True  # accept() verified the signature
-        return bool(msg.get_srcSystem() == self.gcs_system_id)
+        """May ``msg`` (accepted by the signer) set our reply address?
+
+        Only the ground station's packets: from its system id, and signed with our key
+        unless unsigned packets are allowed (then accepted unsigned ones count too). A key
+        holder speaking as another system (a second vehicle's bridge link gone astray) does
+        not take the telemetry either.
+        """
+        if msg.get_srcSystem() != self.gcs_system_id:
+            return False
+        return self.signer.allow_unsigned or (self.signer.key is not None and is_signed(msg))
 
     def send(self, msgs: Sequence[Any]) -> None:
         mav = self.conn.mav
