@@ -145,7 +145,7 @@ class Sim:
             str(SIM_UAV), "--sysid", "1", "--connection", f"udpin:127.0.0.1:{self.base}",
             "--fleet", str(fleet), "--base-port", str(self.base), "--speedup", f"{speedup:g}",
             "--capacity", str(capacity), "--home-lat", str(HOME[0]), "--home-lon",
-            str(HOME[1]), "--home-alt-m", str(HOME[2]),
+            str(HOME[1]), "--home-alt-m", str(HOME[2]), "--allow-unsigned",
         ]  # fmt: skip
         self.err = tempfile.TemporaryFile(mode="w+")
         self.proc = subprocess.Popen(

@@ -50,13 +50,21 @@ class LinkQuality:
         self.duplicates = 0
         self.late = 0
 
-    def observe(self, seq: int, packet: bytes) -> PacketFate:
-        """Account for one packet (its MAVLink ``seq`` and its bytes)."""
-        digest = hashlib.blake2b(packet, digest_size=8).digest()
-        if digest in self._recent:
+    def is_duplicate(self, packet: bytes) -> bool:
+        """A byte-identical copy of a packet :meth:`observe` took moments ago (counted).
+
+        Only accepted packets are remembered, so a forged packet cannot make a genuine
+        one look like a duplicate."""
+        if _digest(packet) in self._recent:
             self.duplicates += 1
+            return True
+        return False
+
+    def observe(self, seq: int, packet: bytes) -> PacketFate:
+        """Account for one accepted packet (its MAVLink ``seq`` and its bytes)."""
+        if self.is_duplicate(packet):
             return PacketFate(duplicate=True, late=False)
-        self._recent.append(digest)
+        self._recent.append(_digest(packet))
         self.received += 1
         if self._newest is None:
             self._newest = seq
@@ -93,6 +101,10 @@ class LinkQuality:
         if not self._history:
             return None
         return sum(self._history) / len(self._history)
+
+
+def _digest(packet: bytes) -> bytes:
+    return hashlib.blake2b(packet, digest_size=8).digest()
 
 
 class MissionProgress:

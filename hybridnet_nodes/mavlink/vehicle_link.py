@@ -962,17 +962,23 @@ class VehicleLink:
                         log.exception("dispatching %s", msg.get_type())
 
     def _admit(self, msg: Any) -> tuple[bool, bool]:
-        """Signing, then duplicates and order of the vehicle's packets: (use it, late)."""
+        """Duplicates, signing, then the order of the vehicle's packets: (use it, late)."""
+        ours = msg.get_srcSystem() == self.target_system and (
+            not self.target_component or msg.get_srcComponent() == self.target_component
+        )
+        packet = bytes(msg.get_msgbuf())
+        if ours:
+            with self._cond:
+                if self._quality.is_duplicate(packet):
+                    return False, False  # a duplicated datagram (a signed copy is a replay)
         if self.signer is not None and not self.signer.accept(msg):
             with self._cond:
                 self._signing_rejected += 1
             return False, False
-        if msg.get_srcSystem() != self.target_system or (
-            self.target_component and msg.get_srcComponent() != self.target_component
-        ):
+        if not ours:
             return True, False  # _dispatch counts or skips it
         with self._cond:
-            fate = self._quality.observe(msg.get_seq(), bytes(msg.get_msgbuf()))
+            fate = self._quality.observe(msg.get_seq(), packet)
             if not fate.duplicate:
                 self._last_packet = time.monotonic()
         return not fate.duplicate, fate.late

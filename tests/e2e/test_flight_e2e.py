@@ -26,6 +26,7 @@ from hybridnet_core.report.strict_json import loads_strict
 from hybridnet_core.stages import scenario_world
 from hybridnet_nodes.launch_sim import sim_fleet_argv
 from hybridnet_nodes.mavlink.adapter import free_loopback_port_block
+from hybridnet_nodes.mavlink.signing import generate_key_file
 from hybridnet_nodes.nodes.mavlink_bridge import PARAMETERS as BRIDGE_PARAMETERS
 
 SMALL = {
@@ -133,6 +134,8 @@ def test_lost_uav_is_replanned_onto_the_other(tmp_path: Path) -> None:
     sim_argv, _ = sim_fleet_argv([str(BIN / "hybridnet-sim-uav")], scenario, None, 25.0, base)
     home = sim_argv[sim_argv.index("--home-lat") : sim_argv.index("--home-alt-m") + 2]
     vehicles = [f"{j + 1}@udpout:127.0.0.1:{base + j}" for j in range(fleet)]
+    keys = tmp_path / "keys.json"
+    generate_key_file(keys, range(1, fleet + 1))
     params = tmp_path / "params.yaml"
     params.write_text(
         yaml.safe_dump(
@@ -142,7 +145,9 @@ def test_lost_uav_is_replanned_onto_the_other(tmp_path: Path) -> None:
                     "ros__parameters": {
                         "vehicles": vehicles,
                         "heartbeat_timeout_s": 2.0,
+                        "missed_heartbeats": 2,
                         "status_period_s": 0.1,
+                        "key_file": str(keys),
                     }
                 },
                 "hybridnet_flight_report": {
@@ -173,6 +178,8 @@ def test_lost_uav_is_replanned_onto_the_other(tmp_path: Path) -> None:
                 str(scenario),
                 "--trajectory-log",
                 str(tmp_path / f"uav{j}.npz"),
+                "--key-file",
+                str(keys),
             ]
         )
         for j in range(fleet)
@@ -198,13 +205,18 @@ def test_lost_uav_is_replanned_onto_the_other(tmp_path: Path) -> None:
         for proc in [report_proc, *sims, *procs]:
             proc.kill_group()
     bridge_log = "".join(bridge.stderr)
-    # Marked lost within the heartbeat timeout (2 s) plus the status period and a margin.
-    assert lost_after < 2.0 + 2.0, lost_after
+    # Marked lost after the silence (2 s) and 2 missed heartbeats, plus the status period
+    # and a margin.
+    assert lost_after < 2.0 + 1.0 + 1.5, lost_after
     assert "UAV 0: mission updated in flight" in bridge_log, bridge_log[-3000:]
     assert code == 1  # not every mission completed: UAV 1 was lost
     report = loads_strict((out_dir / "flight_report.json").read_text())  # strict JSON
     by_uav = {u["uav"]: u for u in report["uavs"]}
-    assert by_uav[1]["state"] == "lost" and by_uav[0]["state"] == "complete"
+    assert by_uav[1]["state"] == "failed" and by_uav[1]["message"].startswith("lost: ")
+    # Serving both UAVs' TDCCs may cost UAV 0 more than one battery: then it is failed.
+    assert by_uav[0]["state"] == ("failed" if by_uav[0]["over_e_max"] else "complete"), by_uav[0][
+        "message"
+    ]
     assert by_uav[1]["tdccs"] == []  # the final assignment: every TDCC on UAV 0
     assert len(by_uav[0]["tdccs"]) == len(set(by_uav[0]["tdccs"])) > 0
     # UAV 0 flew over every hover point of its updated route, UAV 1's TDCCs' ones too.

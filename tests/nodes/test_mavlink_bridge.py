@@ -28,6 +28,7 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.stages import scenario_world
 from hybridnet_nodes.mavlink.adapter import free_loopback_port_block
+from hybridnet_nodes.mavlink.signing import generate_key_file
 from hybridnet_nodes.nodes.mavlink_bridge import PARAMETERS, MavlinkBridgeNode, parse_vehicles
 from msgs_py import PlannedRoute, lost_uavs_from_msg, route_to_msgs, topics
 from msgs_py.qos import STATE_QOS
@@ -54,6 +55,8 @@ def rig(tmp_path: Path) -> Iterator[dict]:
     ground = float(world.terrain.height_at(0.0, 0.0))
     lat, lon, alt = frame.to_wgs84([[0.0, 0.0, ground]])
     base = free_loopback_port_block(2)
+    keys = tmp_path / "keys.json"
+    generate_key_file(keys, [1, 2])
     ports = [base, base + 1]
     home = [
         "--home-lat",
@@ -74,6 +77,8 @@ def rig(tmp_path: Path) -> Iterator[dict]:
                 *home,
                 "--speedup",
                 "50",
+                "--key-file",
+                str(keys),
                 *extra,
             ],
             stdout=subprocess.PIPE,
@@ -88,7 +93,8 @@ def rig(tmp_path: Path) -> Iterator[dict]:
     context = Context()
     rclpy.init(context=context)
     args = ["--ros-args", "-p", f"scenario:={scenario}", "-p", f"vehicles:={vehicles!r}",
-            "-p", "heartbeat_timeout_s:=1.5", "-p", "status_period_s:=0.1"]  # fmt: skip
+            "-p", "heartbeat_timeout_s:=1.5", "-p", "status_period_s:=0.1",
+            "-p", "missed_heartbeats:=1", "-p", f"key_file:={keys}"]  # fmt: skip
     bridge = MavlinkBridgeNode(context=context, cli_args=args)
     probe = rclpy.create_node("bridge_test_probe", context=context)
     status: dict[int, object] = {}
@@ -219,3 +225,19 @@ def test_bad_vehicles_parameter_exits_2_naming_it() -> None:
         and "127.0.0.1" in result.stderr
     )
     assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        ([], "key_file='': MAVLink 2 signing needs a key file"),
+        (["-p", "key_file:=/nonexistent/keys.json"], "key_file='/nonexistent/keys.json'"),
+    ],
+)
+def test_bridge_without_usable_keys_exits_2_naming_key_file(args: list[str], words: str) -> None:
+    bridge = Path(sys.executable).parent / "hybridnet-mavlink-bridge"
+    result = subprocess.run(
+        [str(bridge), "--ros-args", *args], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 2, result.stderr
+    assert words in result.stderr and "Traceback" not in result.stderr
