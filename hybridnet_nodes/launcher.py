@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
+from hybridnet_nodes.dds import ensure_loopback_profile, loopback_profile_env
+
 #: Node name -> (``module:Class`` for ``--in-process``, console script or argv prefix).
 NODES: dict[str, tuple[str, str | Sequence[str]]] = {
     "gd-registry": ("hybridnet_nodes.nodes.gd_registry:GdRegistryNode", "hybridnet-gd-registry"),
@@ -347,9 +349,9 @@ def command_of(entry: str | Sequence[str]) -> list[str]:
 
 
 def child_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """The children's environment: discovery on localhost unless the user chose a range."""
+    """The children's environment: DDS on loopback unless the user chose a profile."""
     env = dict(os.environ if base is None else base)
-    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    loopback_profile_env(env)
     return env
 
 
@@ -551,7 +553,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         failed to start; 2 on a usage error.
     """
     # Before any rclpy.init (in-process) and inherited by every child.
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    ensure_loopback_profile()
     args = build_parser().parse_args(argv)
     try:
         registry = dict(load_registry(args.registry))

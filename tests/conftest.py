@@ -19,8 +19,11 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
-# Before any test imports rclpy: FastDDS must never multicast off loopback here.
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from hybridnet_nodes.dds import ensure_loopback_profile
+
+# Before any test imports rclpy: DDS stays on loopback here too (the shipped profile, unless
+# the developer set their own), in-process and in every child that inherits os.environ.
+ensure_loopback_profile()
 os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
 
 settings.register_profile(

@@ -36,6 +36,7 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
 from hybridnet_core.stages import StageInputError, scenario_world
 from hybridnet_core.world import World
+from hybridnet_nodes.dds import ensure_loopback_profile
 from msgs_py import (
     LostUavs,
     MessageError,
@@ -323,8 +324,8 @@ def _equal(a: Any, b: Any) -> bool:
 
 def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) -> None:
     """Spin one node until Ctrl-C or shutdown; DDS discovery stays on this host."""
-    # Must be set before rclpy.init: FastDDS reads it when the participant is created.
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # Before rclpy.init: FastDDS reads the profile when the participant is created.
+    ensure_loopback_profile()
     rclpy.init(args=args)
     node = None
     try:

@@ -10,7 +10,6 @@ mission completed. ``hybridnet-launch --sim-uavs --report DIR`` ends with it.
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from collections.abc import Sequence
@@ -35,6 +34,7 @@ from hybridnet_core.planning.waypoints import ROLE_HOVER
 from hybridnet_core.report.flight import UavFlight, report_text, write_report
 from hybridnet_core.report.strict_json import ee_fields
 from hybridnet_core.uav_models import UavModels
+from hybridnet_nodes.dds import ensure_loopback_profile
 from hybridnet_nodes.nodes.base import StageNode
 from hybridnet_nodes.nodes.mavlink_bridge import PARAMETERS as BRIDGE_PARAMETERS
 from msgs_py import (
@@ -225,7 +225,7 @@ class FlightReportNode(StageNode):
 
 def main(args: Sequence[str] | None = None) -> None:
     """Console entry point: spin until the report is written; exit 0 iff all completed."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    ensure_loopback_profile()
     rclpy.init(args=args)
     node = None
     code = 1

@@ -10,13 +10,14 @@ from __future__ import annotations
 import argparse
 import array
 import importlib
-import os
 import sys
 import time
 from collections.abc import Sequence
 from typing import Any
 
 import yaml
+
+from hybridnet_nodes.dds import ensure_loopback_profile
 
 #: Subscription queue depth; a burst between two spins is not dropped.
 DEFAULT_QUEUE_DEPTH = 10
@@ -318,8 +319,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         0 on success, 1 on an unknown topic or type or a timeout, 130 on Ctrl-C.
     """
-    # Before rclpy.init: discovery must never leave loopback unless the user says so.
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # Before rclpy.init: DDS must never leave loopback unless the user says so.
+    ensure_loopback_profile()
     from rclpy.executors import ExternalShutdownException
     from rclpy.utilities import remove_ros_args
 

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hybridnet_nodes.dds import ensure_loopback_profile
 from hybridnet_nodes.tools.echo import EchoError, choose_qos, get_message_class, normalize_type_name
 
 #: Default selection: the hybridnet graph and its diagnostics.
@@ -386,8 +387,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         0 after a requested stop (duration, SIGINT, SIGTERM); 1 on a usage failure
         (existing output, missing folder).
     """
-    # Before rclpy.init: discovery must never leave loopback unless the user says so.
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # Before rclpy.init: DDS must never leave loopback unless the user says so.
+    ensure_loopback_profile()
     from rclpy.utilities import remove_ros_args
 
     args_all = list(sys.argv[1:] if argv is None else argv)

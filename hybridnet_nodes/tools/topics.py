@@ -6,11 +6,12 @@ Like ``ros2 topic list -t``: one ``topic [type]`` line per topic, sorted by name
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from collections.abc import Sequence
 from typing import Any
+
+from hybridnet_nodes.dds import ensure_loopback_profile
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -102,8 +103,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         0 on success, 130 when interrupted.
     """
-    # Before rclpy.init: discovery must never leave loopback unless the user says so.
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # Before rclpy.init: DDS must never leave loopback unless the user says so.
+    ensure_loopback_profile()
     import rclpy
     from rclpy.context import Context
     from rclpy.utilities import remove_ros_args

@@ -12,14 +12,16 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from hybridnet_nodes.dds import stays_on_host
+
 BIN = Path(sys.executable).parent
 REPO = Path(__file__).resolve().parents[2]
 
 
 def env() -> dict[str, str]:
-    """This test's environment (its ROS_DOMAIN_ID, discovery on localhost)."""
+    """This test's environment (its ROS_DOMAIN_ID, DDS on this host)."""
     e = dict(os.environ)
-    assert e["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_DOMAIN_ID" in e
+    assert stays_on_host(e) and "ROS_DOMAIN_ID" in e
     return e
 
 

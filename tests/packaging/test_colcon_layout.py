@@ -123,10 +123,14 @@ def test_hybridnet_nodes_installs_the_config(monkeypatch: pytest.MonkeyPatch) ->
     assert installed == (REPO / "ros2_ws" / "config" / "hybridnet.yaml").resolve()
 
 
-def test_hybridnet_core_ships_the_scenarios(monkeypatch: pytest.MonkeyPatch) -> None:
-    kwargs = setup_kwargs("hybridnet_core", monkeypatch)
-    want = pyproject()["tool"]["setuptools"]["package-data"]["hybridnet_core"]
-    assert kwargs["package_data"]["hybridnet_core"] == want
+@pytest.mark.parametrize("pkg", ["hybridnet_core", "hybridnet_nodes"])
+def test_package_data_matches_pyproject(pkg: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The scenarios, and the Fast DDS profile that keeps DDS on loopback."""
+    kwargs = setup_kwargs(pkg, monkeypatch)
+    want = pyproject()["tool"]["setuptools"]["package-data"][pkg]
+    assert kwargs["package_data"][pkg] == want
+    for pattern in want:
+        assert list((REPO / pkg).glob(pattern)), f"{pkg}: nothing matches {pattern}"
 
 
 def test_console_scripts_match_pyproject(monkeypatch: pytest.MonkeyPatch) -> None:

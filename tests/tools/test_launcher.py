@@ -17,11 +17,11 @@ from pathlib import Path
 
 import pytest
 
-from hybridnet_nodes import launcher
+from hybridnet_nodes import dds, launcher
 
 LAUNCH = Path(sys.executable).parent / "hybridnet-launch"
 
-#: Subprocess-mode fake nodes: each records its pid, argv and discovery range, then idles.
+#: Subprocess-mode fake nodes: each records its pid, argv and DDS settings, then idles.
 FAKE_NODES = """
 import json, os, signal, subprocess, sys, time
 from pathlib import Path
@@ -39,7 +39,8 @@ NODES = {
 def main():
     role = sys.argv[1]
     info = {"pid": os.getpid(), "argv": sys.argv[2:],
-            "range": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE")}
+            "range": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE"),
+            "profile": os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE")}
     if role == "stubborn":  # ignores SIGINT and SIGTERM and has a child of its own
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -133,7 +134,9 @@ def launch(tmp_path: Path) -> Iterator[Callable[..., Launch]]:
     started: list[Launch] = []
 
     def start(*args: str, env_update: dict[str, str | None] | None = None) -> Launch:
-        env = dict(os.environ, PYTHONPATH=str(tmp_path), FAKE_OUT=str(out_dir))
+        # The fakes first; then this checkout if PYTHONPATH names one (a worktree).
+        path = os.pathsep.join(p for p in (str(tmp_path), os.environ.get("PYTHONPATH")) if p)
+        env = dict(os.environ, PYTHONPATH=path, FAKE_OUT=str(out_dir))
         env[launcher.REGISTRY_ENV] = "fake_nodes:NODES"
         for key, value in (env_update or {}).items():
             if value is None:
@@ -184,7 +187,7 @@ def test_sigint_stops_every_child_and_grandchild(launch, tmp_path: Path) -> None
         "0.5",
         "--sigterm-timeout-s",
         "0.5",
-        env_update={"ROS_AUTOMATIC_DISCOVERY_RANGE": None},
+        env_update={"ROS_AUTOMATIC_DISCOVERY_RANGE": None, **dict.fromkeys(dds.PROFILE_VARS)},
     )
     records = {name: run.record(name) for name in ("alpha", "beta", "stubborn")}
     for info in records.values():
@@ -195,7 +198,8 @@ def test_sigint_stops_every_child_and_grandchild(launch, tmp_path: Path) -> None
             "-p",
             f"scenario:={scenario}",
         ]
-        assert info["range"] == "LOCALHOST"  # set by the launcher: unset in its environment
+        # Set by the launcher (unset in its environment): the loopback-only profile.
+        assert (info["range"], info["profile"]) == ("SYSTEM_DEFAULT", str(dds.PROFILE))
     pids = [info["pid"] for info in records.values()] + [records["stubborn"]["grandchild"]]
     wait_for(lambda: sum("running" in line for line in run.stdout) == 3, 10, "status lines")
     assert not (tmp_path / "out" / "crasher.json").exists()  # --nodes selected a subset

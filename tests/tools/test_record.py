@@ -21,6 +21,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import String
 
+from hybridnet_nodes.dds import stays_on_host
 from hybridnet_nodes.tools.record import (
     DEFINITION_SEPARATOR,
     RecordError,
@@ -38,7 +39,7 @@ def run_record(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess
     """hybridnet-record with this test's environment (ROS_DOMAIN_ID included)."""
     assert RECORD.is_file(), f"{RECORD} missing: pip install -e . --no-deps"
     env = dict(os.environ)
-    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_DOMAIN_ID" in env
+    assert stays_on_host(env) and "ROS_DOMAIN_ID" in env
     return subprocess.run(
         [str(RECORD), *args], env=env, capture_output=True, text=True, timeout=timeout
     )

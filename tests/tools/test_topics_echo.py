@@ -20,6 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray, String
 
+from hybridnet_nodes.dds import stays_on_host
 from hybridnet_nodes.tools.echo import choose_qos, message_to_yaml
 from hybridnet_nodes.tools.topics import format_topics
 from msgs_py.qos import EVENT_QOS, STATE_QOS
@@ -32,7 +33,7 @@ def tool(name: str, *args: str, timeout: float = 30.0) -> subprocess.CompletedPr
     script = BIN / name
     assert script.is_file(), f"{script} missing: pip install -e . --no-deps"
     env = dict(os.environ)
-    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and "ROS_DOMAIN_ID" in env
+    assert stays_on_host(env) and "ROS_DOMAIN_ID" in env
     return subprocess.run(
         [str(script), *args], env=env, capture_output=True, text=True, timeout=timeout
     )

@@ -12,6 +12,8 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(include=[package_name, f"{package_name}.*"]),
+    # The Fast DDS profile of hybridnet_nodes.dds, found next to the module.
+    package_data={package_name: ["fastdds/*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
