@@ -9,10 +9,12 @@ idempotent, so the launcher and each of its children may all call it.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Mapping, MutableMapping
 from pathlib import Path
 from typing import Final
+from xml.etree import ElementTree
 
 PROFILE: Final = Path(__file__).resolve().parent / "fastdds" / "loopback_only.xml"
 # Fast DDS 2.x (ROS 2 Jazzy) reads the first, Fast DDS 3 the second.
@@ -37,13 +39,30 @@ def loopback_profile_env(env: MutableMapping[str, str]) -> None:
     says; the profile itself keeps discovery on 127.0.0.1. ``OFF`` and ``SUBNET`` stay (the
     profile's whitelist still holds).
     """
-    if user_profile(env) is not None:
+    if user_profile(env) is not None or not profile_is_loopback_only():
+        # fail safe: without our profile (a user's, or ours missing or damaged in an
+        # install) LOCALHOST is what keeps discovery on this host
         env.setdefault(RANGE_VAR, "LOCALHOST")
         return
     for var in PROFILE_VARS:
         env[var] = str(PROFILE)
     if env.get(RANGE_VAR, "LOCALHOST") == "LOCALHOST":
         env[RANGE_VAR] = "SYSTEM_DEFAULT"
+
+
+@functools.cache
+def profile_is_loopback_only() -> bool:
+    """The shipped profile is there, parses, has the builtin transports off and names no
+    address but 127.0.0.1 (a broken file would make Fast DDS fall back to its defaults:
+    every interface, multicast discovery)."""
+    try:
+        root = ElementTree.parse(PROFILE).getroot()
+    except (OSError, ElementTree.ParseError):
+        return False
+    elements = [(e.tag.rsplit("}", 1)[-1], (e.text or "").strip()) for e in root.iter()]
+    addresses = [text for tag, text in elements if tag == "address"]
+    builtin_off = ("useBuiltinTransports", "false") in elements
+    return builtin_off and bool(addresses) and set(addresses) == {"127.0.0.1"}
 
 
 def ensure_loopback_profile() -> None:

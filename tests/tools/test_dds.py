@@ -93,3 +93,19 @@ def test_shipped_profile_whitelists_only_loopback() -> None:
     for tag in ("metatrafficUnicastLocatorList", "initialPeersList"):
         addresses = [a.text for a in builtin.iterfind(f"f:{tag}/f:locator/f:udpv4/f:address", NS)]
         assert addresses == ["127.0.0.1"], tag
+
+
+def test_a_missing_or_damaged_profile_keeps_localhost(tmp_path, monkeypatch) -> None:
+    from hybridnet_nodes import dds
+
+    for text in (None, "<dds><broken", "<dds><address>0.0.0.0</address></dds>"):
+        path = tmp_path / "profile.xml"
+        if text is not None:
+            path.write_text(text)
+        monkeypatch.setattr(dds, "PROFILE", path)
+        dds.profile_is_loopback_only.cache_clear()
+        env: dict[str, str] = {}
+        dds.loopback_profile_env(env)
+        assert env == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}, text
+        path.unlink(missing_ok=True)
+    dds.profile_is_loopback_only.cache_clear()
