@@ -22,6 +22,15 @@ BRIDGE_NODE = "hybridnet_mavlink_bridge"
 ORIGIN = ("origin_lat_deg", "origin_lon_deg", "origin_alt_m")
 
 
+def node_parameters(params_file: Path, node: str) -> dict[str, Any]:
+    """A node's values in a ROS 2 parameter file: ``/**`` first, then its own section."""
+    doc = yaml.safe_load(Path(params_file).read_text()) or {}
+    values: dict[str, Any] = {}
+    for section in ("/**", node, f"/{node}"):
+        values.update((doc.get(section) or {}).get("ros__parameters") or {})
+    return values
+
+
 def bridge_parameters(params_file: Path | None) -> dict[str, Any]:
     """The bridge's parameters from a ROS 2 parameter file (``/**`` first, then its own)."""
     from hybridnet_nodes.nodes.mavlink_bridge import BASE_PORT, PARAMETERS
@@ -30,9 +39,7 @@ def bridge_parameters(params_file: Path | None) -> dict[str, Any]:
     values["base_port"] = BASE_PORT
     if params_file is None:
         return values
-    doc = yaml.safe_load(Path(params_file).read_text()) or {}
-    for section in ("/**", BRIDGE_NODE, f"/{BRIDGE_NODE}"):
-        values.update((doc.get(section) or {}).get("ros__parameters") or {})
+    values.update(node_parameters(params_file, BRIDGE_NODE))
     return values
 
 

@@ -13,19 +13,29 @@ is a console script name or an argv list. :data:`NODES` is the stack's registry;
 from __future__ import annotations
 
 import argparse
-import ctypes
+import contextlib
 import importlib
 import os
 import shutil
 import signal
-import subprocess
 import sys
+import tempfile
 import threading
-import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
+
+import yaml
+
+from hybridnet_nodes.launch_diagnostics import LaunchDiagnostics
+from hybridnet_nodes.launch_supervisor import (
+    PROG,
+    ChildSpec,
+    LaunchError,
+    Outcome,
+    RespawnPolicy,
+    Supervisor,
+)
 
 #: Node name -> (``module:Class`` for ``--in-process``, console script or argv prefix).
 NODES: dict[str, tuple[str, str | Sequence[str]]] = {
@@ -63,7 +73,12 @@ SIM_NODES: dict[str, tuple[str, str | Sequence[str]]] = {
 }
 REPORT_NODE = "flight-report"
 REPORT_ENTRY = ("hybridnet_nodes.nodes.flight_report:FlightReportNode", "hybridnet-flight-report")
+#: The flight report's own exits (report written: every mission complete, or not).
+REPORT_CODES = (0, 1)
+#: Least time the flight report gets after SIGINT to write its partial report, s.
+REPORT_SIGINT_TIMEOUT_S = 30.0
 SIM_FLEET = "sim-fleet"
+REGISTRY_NODE = "gd-registry"
 SIM_FLEET_COMMAND = "hybridnet-sim-uav"
 
 #: Environment variable naming a replacement registry, ``MODULE:ATTR``.
@@ -71,206 +86,7 @@ REGISTRY_ENV = "HYBRIDNET_LAUNCH_REGISTRY"
 #: Default ``--params-file``, relative to the working directory or to the repository.
 DEFAULT_PARAMS = Path("ros2_ws") / "config" / "hybridnet.yaml"
 
-PROG = "hybridnet-launch"
-
-
-class LaunchError(Exception):
-    """A user-facing launch failure (bad registry, node name or file)."""
-
-
-@dataclass
-class ChildSpec:
-    """One process to supervise.
-
-    Attributes
-    ----------
-    name
-        Node name used in status lines.
-    argv
-        Full command line.
-    """
-
-    name: str
-    argv: list[str]
-
-
-@dataclass
-class _Child:
-    spec: ChildSpec
-    proc: subprocess.Popen[bytes] | None = None
-    status: str = "pending"
-    returncode: int | None = field(default=None)
-
-
-def _die_with_parent() -> None:
-    """In the child before exec: SIGTERM it if the launcher dies without cleaning up."""
-    if sys.platform.startswith("linux"):
-        try:
-            pr_set_pdeathsig = 1
-            ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
-        except (OSError, AttributeError):
-            pass
-
-
-class Supervisor:
-    """Start child processes, report their status, and stop them all.
-
-    Each child leads its own process group (``start_new_session``), so signals go to the
-    whole group and no grandchild outlives a shutdown.
-
-    Parameters
-    ----------
-    specs
-        The processes to run.
-    env
-        Their environment (default: this process's).
-    sigint_timeout_s, sigterm_timeout_s
-        How long a group gets after SIGINT, then after SIGTERM, before the next signal.
-    out
-        Where status lines go.
-    """
-
-    def __init__(
-        self,
-        specs: Sequence[ChildSpec],
-        env: Mapping[str, str] | None = None,
-        *,
-        sigint_timeout_s: float = 5.0,
-        sigterm_timeout_s: float = 3.0,
-        out: TextIO | None = None,
-    ) -> None:
-        names = [s.name for s in specs]
-        if len(set(names)) != len(names):
-            raise LaunchError(f"duplicate node names in {names}")
-        self._children = [_Child(spec) for spec in specs]
-        self._env = dict(os.environ if env is None else env)
-        self.sigint_timeout_s = sigint_timeout_s
-        self.sigterm_timeout_s = sigterm_timeout_s
-        self._out = out
-
-    @property
-    def pids(self) -> dict[str, int]:
-        """Pid (= process group id) of every started child."""
-        return {c.spec.name: c.proc.pid for c in self._children if c.proc is not None}
-
-    @property
-    def statuses(self) -> dict[str, str]:
-        """``running``, ``exited(code)`` (negative: killed by that signal) or ``pending``."""
-        return {c.spec.name: c.status for c in self._children}
-
-    def _report(self, child: _Child, status: str) -> None:
-        child.status = status
-        pid = f" (pid {child.proc.pid})" if child.proc is not None else ""
-        out = self._out if self._out is not None else sys.stdout
-        print(f"[{PROG}] {child.spec.name}: {status}{pid}", file=out, flush=True)
-
-    def start(self) -> None:
-        """Start every child; on a failure to start one, stop the others and raise.
-
-        Raises
-        ------
-        LaunchError
-            A command cannot be executed.
-        """
-        for child in self._children:
-            try:
-                child.proc = subprocess.Popen(
-                    child.spec.argv,
-                    env=self._env,
-                    stdin=subprocess.DEVNULL,
-                    start_new_session=True,
-                    preexec_fn=_die_with_parent,
-                )
-            except OSError as exc:
-                self.shutdown()
-                raise LaunchError(f"cannot start {child.spec.name}: {exc}") from exc
-            self._report(child, "running")
-
-    def poll(self) -> list[tuple[str, int]]:
-        """Children that exited since the last call, as ``(name, returncode)``."""
-        exited = []
-        for child in self._children:
-            if child.proc is None or child.returncode is not None:
-                continue
-            code = child.proc.poll()
-            if code is not None:
-                child.returncode = code
-                self._report(child, f"exited({code})")
-                exited.append((child.spec.name, code))
-        return exited
-
-    @staticmethod
-    def _group_alive(child: _Child) -> bool:
-        """Whether any process of the child's group is left (its leader reaped first)."""
-        assert child.proc is not None
-        child.proc.poll()  # reap the leader, else its zombie counts as a member
-        try:
-            os.killpg(child.proc.pid, 0)
-        except ProcessLookupError:
-            return False
-        except PermissionError:
-            return True
-        return True
-
-    @staticmethod
-    def _signal_group(child: _Child, sig: int) -> None:
-        assert child.proc is not None
-        try:
-            os.killpg(child.proc.pid, sig)
-        except (ProcessLookupError, PermissionError):
-            pass
-
-    def shutdown(self) -> None:
-        """SIGINT every process group, then SIGTERM, then SIGKILL, each after its timeout."""
-        started = [c for c in self._children if c.proc is not None]
-        steps = (
-            (signal.SIGINT, self.sigint_timeout_s),
-            (signal.SIGTERM, self.sigterm_timeout_s),
-            (signal.SIGKILL, 5.0),
-        )
-        for sig, timeout_s in steps:
-            live = [c for c in started if self._group_alive(c)]
-            if not live:
-                break
-            for child in live:
-                self._signal_group(child, sig)
-            deadline = time.monotonic() + timeout_s
-            while time.monotonic() < deadline and any(self._group_alive(c) for c in live):
-                time.sleep(0.02)
-        for child in started:
-            try:
-                child.proc.wait(timeout=1.0)  # type: ignore[union-attr]
-            except subprocess.TimeoutExpired:
-                pass
-        self.poll()
-
-    def run(self, stop: threading.Event, poll_s: float = 0.1) -> tuple[str, int] | None:
-        """Start the children and supervise until ``stop`` is set or one exits.
-
-        Parameters
-        ----------
-        stop
-            Set it (e.g. from a signal handler) to shut down.
-        poll_s
-            Period of the exit checks.
-
-        Returns
-        -------
-        tuple of (str, int) or None
-            The first child that exited on its own and its return code; ``None`` when
-            ``stop`` was set. All children are stopped in either case.
-        """
-        self.start()
-        died = None
-        try:
-            while not stop.wait(poll_s):
-                exited = self.poll()
-                if exited:
-                    died = exited[0]
-                    break
-        finally:
-            self.shutdown()
-        return died
+__all__ = ["NODES", "ChildSpec", "LaunchError", "RespawnPolicy", "Supervisor", "main"]
 
 
 # --- registry and command lines ---------------------------------------------------------
@@ -353,6 +169,19 @@ def child_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
     return env
 
 
+def registry_store_configured(params_file: Path | None) -> bool:
+    """Whether the parameter file gives the GD registry a ``store_path`` of its own."""
+    from hybridnet_nodes.launch_sim import node_parameters
+
+    if params_file is None:
+        return False
+    try:
+        values = node_parameters(params_file, "hybridnet_gd_registry")
+    except (OSError, yaml.YAMLError, AttributeError):  # the nodes will say what is wrong
+        return False
+    return bool(values.get("store_path"))
+
+
 def default_params_file() -> Path | None:
     """``ros2_ws/config/hybridnet.yaml`` in the working directory or the repository."""
     for root in (Path.cwd(), Path(__file__).resolve().parents[1]):
@@ -376,10 +205,31 @@ def import_node_class(target: str) -> Callable[[], Any]:
 
 def _install_stop_handlers(stop: threading.Event) -> dict[int, Any]:
     """SIGINT / SIGTERM set ``stop`` (instead of raising inside a wait); old handlers."""
-    previous = {}
+    previous: dict[int, Any] = {}
     for sig in (signal.SIGINT, signal.SIGTERM):
         previous[sig] = signal.signal(sig, lambda *_: stop.set())
     return previous
+
+
+def node_specs(
+    registry: Mapping[str, tuple[str, str | Sequence[str]]],
+    names: Sequence[str],
+    ros_args: Sequence[str],
+    args: argparse.Namespace,
+) -> list[ChildSpec]:
+    """The children of the nodes: respawned unless ``--no-respawn``.
+
+    The flight report ends the run when it exits by itself (0 or 1: its report is
+    written) and gets time enough after SIGINT to write a partial one.
+    """
+    specs = []
+    for name in names:
+        spec = ChildSpec(name, command_of(registry[name][1]) + list(ros_args), args.respawn)
+        if name == REPORT_NODE:
+            spec.end_codes = REPORT_CODES
+            spec.sigint_timeout_s = max(args.sigint_timeout_s, REPORT_SIGINT_TIMEOUT_S)
+        specs.append(spec)
+    return specs
 
 
 def run_processes(
@@ -389,31 +239,55 @@ def run_processes(
     args: argparse.Namespace,
     extra: Sequence[ChildSpec] = (),
 ) -> int:
-    """One process per node (and per ``extra`` spec) until Ctrl-C or one exits; the exit code.
+    """One process per node (and per ``extra`` spec) until Ctrl-C or the end; the exit code.
 
     The flight report's exit is the expected end of a ``--report`` run: its code is the
-    launcher's.
+    launcher's, also after Ctrl-C (the partial report's 130). Giving up on a node, or a
+    node dying with ``--no-respawn``, exits 1.
     """
-    specs = [ChildSpec(n, command_of(registry[n][1]) + list(ros_args)) for n in names]
-    specs += list(extra)
+    specs = node_specs(registry, names, ros_args, args) + list(extra)
+    policy = RespawnPolicy(
+        initial_delay_s=args.respawn_delay_s,
+        max_delay_s=args.respawn_max_delay_s,
+        max_restarts=args.max_restarts,
+        window_s=args.restart_window_s,
+    )
     supervisor = Supervisor(
         specs,
         child_env(),
         sigint_timeout_s=args.sigint_timeout_s,
         sigterm_timeout_s=args.sigterm_timeout_s,
+        policy=policy,
     )
     stop = threading.Event()
     previous = _install_stop_handlers(stop)
+    diagnostics = LaunchDiagnostics.start()
     try:
-        died = supervisor.run(stop)
+        outcome = supervisor.run(stop, on_tick=diagnostics.update if diagnostics else None)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    if died is not None and died[0] == REPORT_NODE:
-        print(f"[{PROG}] {REPORT_NODE} exited({died[1]}); stopped the others", flush=True)
-        return died[1]
-    if died is not None:
-        name, code = died
+        if diagnostics is not None:
+            diagnostics.update(supervisor, force=True)  # the final states
+            diagnostics.close()
+    return exit_code(outcome, supervisor)
+
+
+def exit_code(outcome: Outcome, supervisor: Supervisor) -> int:
+    """The launcher's exit code for how the run ended, with its status line."""
+    name, code = outcome.name, outcome.code
+    if outcome.reason == "ended":
+        print(f"[{PROG}] {name} exited({code}); stopped the others", flush=True)
+        return int(code or 0)
+    if outcome.reason == "gave-up":
+        budget = f"{supervisor.policy.max_restarts} restarts in {supervisor.policy.window_s:g} s"
+        print(
+            f"{PROG}: node {name} exited({code}) past its restart budget ({budget}); "
+            "gave up and stopped the operation",
+            file=sys.stderr,
+        )
+        return 1
+    if outcome.reason == "died":
         print(
             f"{PROG}: node {name} exited({code}) unexpectedly; stopped the others", file=sys.stderr
         )
@@ -422,7 +296,13 @@ def run_processes(
         f"[{PROG}] stopped: " + ", ".join(f"{n}={s}" for n, s in supervisor.statuses.items()),
         flush=True,
     )
-    return 0
+    report = next((c for c in supervisor.children() if c.name == REPORT_NODE), None)
+    if report is None:
+        return 0
+    # Stopped before every mission ended: the report's own verdict (130 for its partial
+    # report after SIGINT); killed before it could write one: 1.
+    code = report.last_exit
+    return code if code is not None and code >= 0 else 1
 
 
 def run_in_process(
@@ -533,7 +413,45 @@ def build_parser() -> argparse.ArgumentParser:
         default=3.0,
         help="seconds after SIGTERM before SIGKILL (default: 3)",
     )
+    respawn = parser.add_argument_group("supervision (docs/ros_interface.md, Supervision)")
+    respawn.add_argument(
+        "--respawn",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="start a node again when it dies (default: on); --no-respawn: a dying node "
+        "stops the launch",
+    )
+    defaults = RespawnPolicy()
+    for flag, dest, kind, default, text in (
+        ("--respawn-delay-s", "respawn_delay_s", float, defaults.initial_delay_s,
+         "back-off before the first restart, s"),
+        ("--respawn-max-delay-s", "respawn_max_delay_s", float, defaults.max_delay_s,
+         "the back-off doubles per restart up to this, s"),
+        ("--max-restarts", "max_restarts", int, defaults.max_restarts,
+         "restarts of one node allowed in --restart-window-s; one more death stops the run"),
+        ("--restart-window-s", "restart_window_s", float, defaults.window_s,
+         "window of the restart budget, s"),
+    ):  # fmt: skip
+        respawn.add_argument(flag, dest=dest, type=kind, default=default,
+                             help=f"{text} (default: {default:g})")  # fmt: skip
     return parser
+
+
+def check_supervision(args: argparse.Namespace) -> None:
+    """Refuse back-off and budget numbers that cannot work.
+
+    Raises
+    ------
+    LaunchError
+        A delay that is not > 0, a maximum below the first delay, a negative budget.
+    """
+    if not 0 < args.respawn_delay_s <= args.respawn_max_delay_s:
+        raise LaunchError(
+            f"need 0 < --respawn-delay-s ({args.respawn_delay_s:g}) <= "
+            f"--respawn-max-delay-s ({args.respawn_max_delay_s:g})"
+        )
+    if args.max_restarts < 0 or not args.restart_window_s > 0:
+        raise LaunchError("--max-restarts must be >= 0 and --restart-window-s > 0")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -547,8 +465,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 after a requested stop (Ctrl-C, SIGTERM); 1 when a node exited on its own or
-        failed to start; 2 on a usage error.
+        0 after a requested stop (Ctrl-C, SIGTERM); with ``--report``, the flight
+        report's code (0 only if every mission completed; 130 for its partial report after
+        Ctrl-C); 1 when a node failed to start, died past its restart budget, or died
+        with ``--no-respawn``; 2 on a usage error.
     """
     # Before any rclpy.init (in-process) and inherited by every child.
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -581,7 +501,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         if args.in_process:
             return run_in_process(registry, names, ros_args)
+        check_supervision(args)
         extra = []
+        overrides: list[str] = []
         if args.sim_uavs:
             from hybridnet_nodes.launch_sim import sim_fleet_argv
 
@@ -598,15 +520,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             if args.sim_log is not None:
                 args.sim_log.mkdir(parents=True, exist_ok=True)
                 argv += ["--trajectory-log", str(args.sim_log.resolve() / "trajectory.npz")]
-            extra.append(ChildSpec(SIM_FLEET, argv))
+            # Never respawned: a new simulator would be new vehicles on the ground. Its
+            # death is the loss of its UAVs, which the bridge and the graph handle.
+            extra.append(ChildSpec(SIM_FLEET, argv, respawn=False, critical=False))
             overrides = [] if vehicles is None else ["-p", vehicles]
             if args.report is not None:
                 # Node-scoped: the parameter file's own flight-report section would win
                 # over a global -p.
                 overrides += ["-p", f"hybridnet_flight_report:out_dir:={args.report.resolve()}"]
+        with contextlib.ExitStack() as cleanup:
+            if args.respawn and registry.get(REGISTRY_NODE) == NODES[REGISTRY_NODE]:
+                if not registry_store_configured(params):
+                    # A respawned registry reloads this run's GDs, not the scenario's.
+                    scratch = cleanup.enter_context(
+                        tempfile.TemporaryDirectory(prefix="hybridnet-launch-")
+                    )
+                    store = Path(scratch) / "gd_registry.sqlite"
+                    overrides += ["-p", f"hybridnet_gd_registry:store_path:={store}"]
             if overrides:
                 ros_args = [*(ros_args or ["--ros-args"]), *overrides]
-        return run_processes(registry, names, ros_args, args, extra)
+            return run_processes(registry, names, ros_args, args, extra)
     except LaunchError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return 2 if not isinstance(exc.__cause__, OSError) else 1
