@@ -52,7 +52,10 @@ def report_dict(
     """
     return {
         **extra,
-        "complete": all(f.state == "complete" for f in flights),
+        # No UAV, or written before every mission ended: not a complete operation.
+        "complete": bool(flights)
+        and all(f.state == "complete" for f in flights)
+        and not extra.get("partial", False),
         "uavs": [
             {
                 "uav": f.uav,

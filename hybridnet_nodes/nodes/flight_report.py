@@ -6,11 +6,17 @@ was given a route is ``complete``, ``lost`` or ``failed`` (or ``timeout_s`` pass
 writes ``flight_report.json``, ``flight_report.txt`` and the figures into ``out_dir``
 (:mod:`hybridnet_core.report.flight`), prints the table, and exits: 0 only if every
 mission completed. ``hybridnet-launch --sim-uavs --report DIR`` ends with it.
+
+On SIGINT or SIGTERM before every mission ended (Ctrl-C, or the launcher stopping the
+operation) it writes the report as it stands, ``"partial": true`` with the ``problem``
+saying why (and what the launcher reported as given up or dead on ``/diagnostics``), and
+exits 128 + the signal (130 for SIGINT).
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -21,6 +27,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import Float64MultiArray, Int64MultiArray
 
@@ -35,6 +42,7 @@ from hybridnet_core.planning.waypoints import ROLE_HOVER
 from hybridnet_core.report.flight import UavFlight, report_text, write_report
 from hybridnet_core.report.strict_json import ee_fields
 from hybridnet_core.uav_models import UavModels
+from hybridnet_nodes.launch_diagnostics import NODE_NAME as LAUNCHER_NODE
 from hybridnet_nodes.nodes.base import StageNode
 from hybridnet_nodes.nodes.mavlink_bridge import PARAMETERS as BRIDGE_PARAMETERS
 from msgs_py import (
@@ -44,7 +52,8 @@ from msgs_py import (
     network_config_from_msg,
     topics,
 )
-from msgs_py.qos import STATE_QOS
+from msgs_py.diagnostics import ERROR
+from msgs_py.qos import DIAGNOSTICS_QOS, STATE_QOS
 from msgs_py.uav_state_msgs import mission_status_from_msg
 
 #: States after which a mission changes no more.
@@ -88,6 +97,7 @@ class FlightReportNode(StageNode):
         self._tracks: dict[int, list[tuple[float, float, float]]] = {}
         self._config: Any = None
         self._assignment: Any = None
+        self._launcher_errors: dict[str, str] = {}  # child -> the launcher's ERROR message
         for j in range(self.params.fleet_size):
             self.create_subscription(
                 NavSatFix, topics.uav_fix_topic(j), lambda m, j=j: self._on_fix(j, m), STATE_QOS
@@ -98,6 +108,9 @@ class FlightReportNode(StageNode):
             Float64MultiArray, topics.NETWORK_CONFIG, self._on_config, STATE_QOS
         )
         self.create_subscription(Int64MultiArray, topics.ASSIGNMENT, self._on_assignment, STATE_QOS)
+        self.create_subscription(
+            DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, DIAGNOSTICS_QOS
+        )
         self.create_timer(0.25, self._check)
 
     # -- inputs -----------------------------------------------------------------------
@@ -129,7 +142,21 @@ class FlightReportNode(StageNode):
         got = self._decode("assignment", assignment_from_msg, msg)
         self._assignment = got or self._assignment
 
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        # The launcher's statuses say why an operation was stopped (a node given up on).
+        prefix = f"{LAUNCHER_NODE}: "
+        for s in msg.status:
+            if s.name.startswith(prefix):
+                child = s.name[len(prefix) :]
+                if s.level == bytes([ERROR]):
+                    self._launcher_errors[child] = s.message
+                else:
+                    self._launcher_errors.pop(child, None)
+
     # -- the end ----------------------------------------------------------------------
+
+    def _ended(self, j: int) -> bool:
+        return j in self._status and self._status[j].state in FINAL_STATES
 
     def _check(self) -> None:
         if self.exit_code is not None:
@@ -137,13 +164,29 @@ class FlightReportNode(StageNode):
         waited = time.monotonic() - self._t0
         timed_out = waited > self.timeout_s
         ready = self._config is not None and self._flown_routes
-        ended = ready and all(
-            j in self._status and self._status[j].state in FINAL_STATES for j in self._flown_routes
-        )
+        ended = bool(ready) and all(self._ended(j) for j in self._flown_routes)
         if ended or timed_out:
-            self._finish(f"timed out after {waited:.0f} s" if timed_out and not ended else "")
+            problem = f"timed out after {waited:.0f} s" if timed_out and not ended else ""
+            self._finish(problem, partial=not ended)
 
-    def _finish(self, problem: str) -> None:
+    def interrupt(self, signal_name: str) -> None:
+        """Write the report as it stands, partial, after ``signal_name`` (e.g. SIGINT)."""
+        if self._config is None or not self._flown_routes:
+            detail = "before the plan arrived"
+        else:
+            states = {
+                j: self._status[j].state if j in self._status else "no status"
+                for j in self._flown_routes
+            }
+            detail = ", ".join(f"UAV {j} {states[j]}" for j in sorted(states) if not self._ended(j))
+        problem = f"interrupted by {signal_name} before every mission ended ({detail})"
+        if self._launcher_errors:
+            errors = "; ".join(f"{k}: {v}" for k, v in sorted(self._launcher_errors.items()))
+            problem += f"; hybridnet-launch: {errors}"
+        self._finish(problem, partial=True)
+
+    def _finish(self, problem: str, partial: bool = False) -> None:
+        """Write the report; ``partial``: before every mission ended (``problem`` says why)."""
         flights = []
         tdccs: dict[int, list[int]] = {}
         if self._assignment is not None:
@@ -192,16 +235,16 @@ class FlightReportNode(StageNode):
         ref_ert = [p.ert_s for p in cfg.front] if cfg else []
         ref_ec = [p.ec_j for p in cfg.front] if cfg else []
         gamma = cfg.gamma if cfg else self.params.ee_gamma
-        planned, flown = fleet_figures(
+        fleet_planned, fleet_flown = fleet_figures(
             [f.planned for f in flights],
             [f.flown for f in flights if f.flown is not None],
             gamma=gamma,
             reference_ert_s=ref_ert,
             reference_ec_j=ref_ec,
         )
-        figures = {"planned": planned, "flown": flown}
         complete = bool(flights) and all(f.state == "complete" for f in flights) and not problem
         extra = {
+            "partial": partial,
             "problem": problem,
             "configuration": None
             if cfg is None
@@ -214,9 +257,9 @@ class FlightReportNode(StageNode):
         }
         e_max = self.params.e_max_j
         written = write_report(
-            self.out_dir, flights, figures["planned"], figures["flown"], terrain, extra, e_max
+            self.out_dir, flights, fleet_planned, fleet_flown, terrain, extra, e_max
         )
-        print(report_text(flights, figures["planned"], figures["flown"], e_max), flush=True)
+        print(report_text(flights, fleet_planned, fleet_flown, e_max), flush=True)
         if problem:
             print(f"hybridnet-flight-report: {problem}", file=sys.stderr, flush=True)
         print(f"hybridnet-flight-report: wrote {', '.join(map(str, written))}", flush=True)
@@ -224,16 +267,33 @@ class FlightReportNode(StageNode):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    """Console entry point: spin until the report is written; exit 0 iff all completed."""
+    """Console entry point: spin until the report is written; exit 0 iff all completed.
+
+    SIGINT / SIGTERM before the end: the partial report, then exit 128 + the signal.
+    """
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args)
+    # Not rclpy's handlers: they shut the context down, and the report is written after.
+    received: list[int] = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: received.append(signum))
+    rclpy.init(
+        args=None if args is None else list(args), signal_handler_options=SignalHandlerOptions.NO
+    )
     node = None
     code = 1
     try:
         node = FlightReportNode()
-        while rclpy.ok() and node.exit_code is None:
+        while rclpy.ok() and node.exit_code is None and not received:
             rclpy.spin_once(node, timeout_sec=0.2)
-        code = node.exit_code if node.exit_code is not None else 1
+        if node.exit_code is None and received:
+            # What is already queued (the launcher's statuses say why it stops us).
+            deadline = time.monotonic() + 0.3
+            while time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            node.interrupt(signal.Signals(received[0]).name)
+            code = 128 + received[0]
+        else:
+            code = node.exit_code if node.exit_code is not None else 1
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
     finally:

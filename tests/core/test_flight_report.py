@@ -64,5 +64,6 @@ def test_report_without_a_flight_is_strict_json() -> None:
     )  # fmt: skip
     doc = report_dict([], planned, flown, {}, 400e3)
     back = loads_strict(dumps(doc))
+    assert back["complete"] is False  # no UAV flew: not a complete operation
     assert back["flown"]["ee"] is None and back["flown"]["ee_reason"] == "no mission was flown"
     assert back["planned"]["ee"] == pytest.approx(1.0 / (0.5 * 0.5 + 0.5 * 0.25))
