@@ -529,14 +529,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 # over a global -p.
                 overrides += ["-p", f"hybridnet_flight_report:out_dir:={args.report.resolve()}"]
         with contextlib.ExitStack() as cleanup:
-            if args.respawn and registry.get(REGISTRY_NODE) == NODES[REGISTRY_NODE]:
-                if not registry_store_configured(params):
-                    # A respawned registry reloads this run's GDs, not the scenario's.
-                    scratch = cleanup.enter_context(
-                        tempfile.TemporaryDirectory(prefix="hybridnet-launch-")
-                    )
-                    store = Path(scratch) / "gd_registry.sqlite"
-                    overrides += ["-p", f"hybridnet_gd_registry:store_path:={store}"]
+            if args.respawn and REGISTRY_NODE in names and not registry_store_configured(params):
+                # A respawned registry reloads this run's GDs, not the scenario's: a store
+                # for the run, removed with it.
+                scratch = cleanup.enter_context(
+                    tempfile.TemporaryDirectory(prefix="hybridnet-launch-")
+                )
+                store = Path(scratch) / "gd_registry.sqlite"
+                overrides += ["-p", f"hybridnet_gd_registry:store_path:={store}"]
             if overrides:
                 ros_args = [*(ros_args or ["--ros-args"]), *overrides]
             return run_processes(registry, names, ros_args, args, extra)

@@ -8,6 +8,12 @@ for (the rest of its set), otherwise once the inputs have been quiet for ``debou
 (a burst is coalesced into one more run). Each run is reported on ``/diagnostics``; a
 rejected input or a failed run is an ERROR status and leaves the previous output
 published.
+
+A node that starts late (a respawn mid-flight) rebuilds its state from the latched
+samples of its inputs. An optional input whose default must not stand in for a value on
+its way (the lost UAVs: "nobody lost" would hand a lost UAV its TDCCs back) is awaited
+like a required one for :data:`OPTIONAL_GRACE_S` after the start, and up to
+:data:`OPTIONAL_MAX_WAIT_S` while a publisher of it is in the graph.
 """
 
 from __future__ import annotations
@@ -52,6 +58,11 @@ from msgs_py.qos import DIAGNOSTICS_QOS, STATE_QOS
 
 #: Largest seed a ROS 2 integer parameter holds (int64); scenarios accept the same range.
 MAX_SEED = 2**63 - 1
+#: An optional input is awaited this long after the node starts (discovery of its
+#: publisher), s ...
+OPTIONAL_GRACE_S = 2.0
+#: ... and up to this long while a publisher of it is known but its sample has not come, s.
+OPTIONAL_MAX_WAIT_S = 10.0
 
 
 def float_parameter(description: str, low: float, high: float) -> ParameterDescriptor:
@@ -148,19 +159,32 @@ class StageNode(Node):
         self._waiting = False  # the last run found inconsistent inputs (STALE)
         timeout = self.get_parameter("input_timeout_s").value
         self._watchdog = self.create_timer(timeout, self._check_inputs)
+        self._awaited: set[str] = set()  # optional inputs awaited at start-up
+        self._heard: set[str] = set()  # inputs that delivered a valid message
+        self._deferred = False  # a run was due but inputs were missing
+        self._optional_timer = self.create_timer(0.25, self._check_optional)
 
     # Inputs --------------------------------------------------------------------------
 
     def subscribe_state(
-        self, msg_type: type, topic: str, decode: Callable[[Any], Any], *, default: Any = None
+        self,
+        msg_type: type,
+        topic: str,
+        decode: Callable[[Any], Any],
+        *,
+        default: Any = None,
+        await_latched: bool = False,
     ) -> None:
         """Latch the decoded ``topic``; a new, valid value schedules a run.
 
         ``default`` None (the default): a required input, the stage waits for it (and the
         input watchdog reports its absence). Otherwise an optional input: ``default`` is
-        its value until a message arrives (e.g. an empty list of lost UAVs).
+        its value until a message arrives (e.g. an empty list of lost UAVs); with
+        ``await_latched`` not before the start-up wait for its latched sample is over.
         """
         self.inputs[topic] = default
+        if default is not None and await_latched:
+            self._awaited.add(topic)
         self.create_subscription(
             msg_type, topic, lambda msg: self._on_input(topic, msg, decode), STATE_QOS
         )
@@ -173,13 +197,18 @@ class StageNode(Node):
         )
 
     def subscribe_lost_uavs(self) -> None:
-        """``/hybridnet/lost_uavs`` as an optional input (nobody lost until a message)."""
+        """``/hybridnet/lost_uavs`` as an optional input (nobody lost until a message).
+
+        Awaited at start-up: a node respawned after a UAV was lost must not plan without
+        the loss while the latched list is on its way.
+        """
         fleet = self.params.fleet_size
         self.subscribe_state(
             Int64MultiArray,
             topics.LOST_UAVS,
             lambda m: lost_uavs_from_msg(m, fleet_size=fleet),
             default=LostUavs(uavs=[]),
+            await_latched=True,
         )
 
     def subscribe_routes(self, count: int, on_route: Callable[[int, PlannedRoute], None]) -> None:
@@ -223,6 +252,7 @@ class StageNode(Node):
             return
         self._raw[topic] = msg
         self.inputs[topic] = value
+        self._heard.add(topic)
         now = time.monotonic()
         quiet = now - self._last_activity >= self._debounce_s
         self._last_activity = now
@@ -232,7 +262,27 @@ class StageNode(Node):
             self._debounce.reset()  # part of a burst: (re)start the quiet period
 
     def missing_inputs(self) -> list[str]:
-        return [topic for topic, value in self.inputs.items() if value is None]
+        """Required inputs without a message, and the awaited optional ones (start-up)."""
+        missing = [topic for topic, value in self.inputs.items() if value is None]
+        return missing + self._awaited_optional()
+
+    def _awaited_optional(self) -> list[str]:
+        waited = time.monotonic() - self._started
+        if waited >= OPTIONAL_MAX_WAIT_S:
+            return []
+        return [
+            topic
+            for topic in sorted(self._awaited - self._heard)
+            if waited < OPTIONAL_GRACE_S or self.count_publishers(topic) > 0
+        ]
+
+    def _check_optional(self) -> None:
+        """Once no optional input is awaited any more: the run that held back, if any."""
+        if self._awaited_optional():
+            return
+        self._optional_timer.cancel()
+        if self._deferred:
+            self._fire()
 
     def _check_inputs(self) -> None:
         missing = self.missing_inputs()
@@ -251,7 +301,9 @@ class StageNode(Node):
     def _fire(self) -> None:
         self._debounce.cancel()
         if self.missing_inputs():
+            self._deferred = True
             return
+        self._deferred = False
         t0 = time.perf_counter()
         self._waiting = False
         try:

@@ -36,6 +36,7 @@ NODES = {
     "beta": ("fake_inproc:Beta", _cmd("beta")),
     "stubborn": ("fake_inproc:Alpha", _cmd("stubborn")),
     "crasher": ("fake_inproc:Alpha", _cmd("crasher")),
+    "gd-registry": ("fake_inproc:Alpha", _cmd("registry")),
 }
 
 def main():
@@ -256,6 +257,42 @@ def test_no_respawn_a_dying_node_stops_the_launch(launch) -> None:
     assert "crasher: exited(3)" in "".join(run.stdout)
     assert "restart" not in "".join(run.stdout)
     assert not alive(alpha["pid"]) and not alive(run.record("crasher")["pid"])
+
+
+def registry_store(info: dict) -> str | None:
+    """The ``store_path`` the launcher gave the registry on its command line, if any."""
+    argv = info["argv"]
+    given = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "-p"]
+    stores = [
+        v.split(":=", 1)[1] for v in given if v.startswith("hybridnet_gd_registry:store_path")
+    ]
+    assert len(stores) <= 1, argv
+    return stores[0] if stores else None
+
+
+def test_a_respawned_registry_gets_a_store_for_the_run(launch, tmp_path: Path) -> None:
+    run = launch("--nodes", "alpha,gd-registry")
+    store = registry_store(run.record("registry"))
+    assert store is not None and store.endswith("gd_registry.sqlite")
+    folder = Path(store).parent
+    assert folder.is_dir() and folder.name.startswith("hybridnet-launch-")
+    run.proc.send_signal(signal.SIGINT)
+    assert run.finish() == 0, "".join(run.stderr)
+    assert not folder.exists()  # the run's store goes with the run
+
+    # Not without respawn (nothing restarts), and never over the parameter file's own.
+    (tmp_path / "out" / "registry.json").unlink()
+    quiet = launch("--nodes", "gd-registry", "--no-respawn")
+    assert registry_store(quiet.record("registry")) is None
+    quiet.proc.send_signal(signal.SIGINT)
+    assert quiet.finish() == 0
+    (tmp_path / "out" / "registry.json").unlink()
+    params = tmp_path / "params.yaml"
+    params.write_text("hybridnet_gd_registry:\n  ros__parameters:\n    store_path: /x/r.sqlite\n")
+    own = launch("--nodes", "gd-registry", "--params", str(params))
+    assert registry_store(own.record("registry")) is None
+    own.proc.send_signal(signal.SIGINT)
+    assert own.finish() == 0
 
 
 def test_bad_supervision_numbers_are_usage_errors(launch) -> None:
