@@ -5,6 +5,12 @@ launcher. By default every node runs as its own process, in its own process grou
 that a shutdown reaches anything it spawned; ``--in-process`` runs the node classes in
 this process on one ``MultiThreadedExecutor`` instead.
 
+A node process that dies is started again with a bounded back-off and a restart budget
+(:mod:`hybridnet_nodes.launch_supervisor`; ``--no-respawn``: a dying node stops the
+launch); the simulated fleet is never restarted. The launcher reports every child on
+``/diagnostics`` (:mod:`hybridnet_nodes.launch_diagnostics`). Policy, statuses and exit
+codes: ``docs/ros_interface.md``, "Supervision".
+
 The nodes come from a registry, ``{name: ("module:Class", command)}``, where ``command``
 is a console script name or an argv list. :data:`NODES` is the stack's registry;
 ``--registry MODULE:ATTR`` (or ``$HYBRIDNET_LAUNCH_REGISTRY``) swaps in another one.
@@ -21,6 +27,7 @@ import signal
 import sys
 import tempfile
 import threading
+import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,6 +36,7 @@ import yaml
 
 from hybridnet_nodes.launch_diagnostics import LaunchDiagnostics
 from hybridnet_nodes.launch_supervisor import (
+    GAVE_UP,
     PROG,
     ChildSpec,
     LaunchError,
@@ -77,6 +85,9 @@ REPORT_ENTRY = ("hybridnet_nodes.nodes.flight_report:FlightReportNode", "hybridn
 REPORT_CODES = (0, 1)
 #: Least time the flight report gets after SIGINT to write its partial report, s.
 REPORT_SIGINT_TIMEOUT_S = 30.0
+#: Pause between publishing a given-up node's ERROR and stopping everything, s: the
+#: flight report names it in its partial report.
+ABORT_NOTICE_S = 0.2
 SIM_FLEET = "sim-fleet"
 REGISTRY_NODE = "gd-registry"
 SIM_FLEET_COMMAND = "hybridnet-sim-uav"
@@ -262,8 +273,16 @@ def run_processes(
     stop = threading.Event()
     previous = _install_stop_handlers(stop)
     diagnostics = LaunchDiagnostics.start()
+
+    def on_tick(sup: Supervisor) -> None:
+        if diagnostics is None:
+            return
+        diagnostics.update(sup)
+        if any(c.state == GAVE_UP for c in sup.children()):
+            time.sleep(ABORT_NOTICE_S)  # the ERROR reaches the report before the SIGINT
+
     try:
-        outcome = supervisor.run(stop, on_tick=diagnostics.update if diagnostics else None)
+        outcome = supervisor.run(stop, on_tick=on_tick)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

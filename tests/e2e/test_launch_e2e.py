@@ -1,8 +1,8 @@
 """The stack across processes: hybridnet-launch, the CLI tools, a crashed node, shutdown.
 
-The launcher stops every node when one exits unexpectedly (it has no restart policy), so
-``hybridnet-d2d-clustering`` runs as a separate process next to the launched other five:
-the test kills it and starts it again while the launched graph keeps running.
+``hybridnet-d2d-clustering`` runs as a separate process next to the launched other five,
+so that the test itself kills it and starts it again while the launched graph keeps
+running (the launcher's own respawn: ``test_supervision_e2e.py``).
 """
 
 from __future__ import annotations

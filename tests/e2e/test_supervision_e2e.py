@@ -10,6 +10,8 @@
    ``lost`` with a reason) and the launcher exits non-zero.
 3. SIGINT to the launcher mid-flight: the report is written partial (strict JSON), the
    launcher exits with its 130.
+4. A node dying past its restart budget stops the operation: the report is written
+   partial, saying why, and the launcher exits 1 naming the node.
 
 "Mid-flight" is after the bridge logs ``UAV 0: flying``.
 """
@@ -276,4 +278,24 @@ def test_sigint_mid_flight_writes_a_partial_report(tmp_path: Path, launches: lis
     assert report["problem"].startswith("interrupted by SIGINT before every mission ended")
     assert "UAV 0" in report["problem"]
     assert report["uavs"][0]["state"] not in ("complete", "lost", "failed")
+    assert "flight-report: exited(130)" in run.out
+
+
+def test_past_the_restart_budget_the_operation_stops_with_a_partial_report(
+    tmp_path: Path, launches: list[Launch]
+) -> None:
+    run = Launch(tmp_path, 20.0, "--max-restarts", "0")  # the first death is past it
+    launches.append(run)
+    run.wait_flying()
+    (pid,) = run.pids("path-planner")
+    os.kill(pid, signal.SIGKILL)
+    code = run.finish(60)
+    assert code == 1, run.log()
+    assert "node path-planner exited(-9) past its restart budget" in run.err
+    report = loads_strict((run.out_dir / "flight_report.json").read_text())
+    assert report["partial"] is True and report["complete"] is False
+    problem = report["problem"]
+    assert problem.startswith("interrupted by SIGINT before every mission ended"), problem
+    # Why: the launcher's ERROR status on /diagnostics, heard by the report.
+    assert "hybridnet-launch: path-planner: exited(-9) after 0 restarts" in problem, problem
     assert "flight-report: exited(130)" in run.out
