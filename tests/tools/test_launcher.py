@@ -295,6 +295,18 @@ def test_a_respawned_registry_gets_a_store_for_the_run(launch, tmp_path: Path) -
     assert own.finish() == 0
 
 
+def test_without_ros_the_launcher_still_supervises(launch) -> None:
+    run = launch(
+        "--nodes", "alpha,crasher", "--max-restarts", "1", "--respawn-delay-s", "0.1",
+        env_update={"ROS_DOMAIN_ID": "not-a-number"},  # rclpy.init fails in the launcher
+    )  # fmt: skip
+    assert run.finish() == 1
+    err = "".join(run.stderr)
+    assert "warning: no /diagnostics from the launcher" in err, err
+    assert "crasher: running, restart 1" in "".join(run.stdout)
+    assert "node crasher exited(3) past its restart budget" in err
+
+
 def test_bad_supervision_numbers_are_usage_errors(launch) -> None:
     for args in (("--respawn-delay-s", "0"), ("--respawn-delay-s", "9"), ("--max-restarts", "-1")):
         run = launch("--nodes", "alpha", *args)
