@@ -89,15 +89,25 @@ REPORT_SIGINT_TIMEOUT_S = 30.0
 #: flight report names it in its partial report.
 ABORT_NOTICE_S = 0.2
 SIM_FLEET = "sim-fleet"
-REGISTRY_NODE = "gd-registry"
 SIM_FLEET_COMMAND = "hybridnet-sim-uav"
+#: The node that gets a SQLite store for the run when it is respawned and has none.
+REGISTRY_NODE = "gd-registry"
 
 #: Environment variable naming a replacement registry, ``MODULE:ATTR``.
 REGISTRY_ENV = "HYBRIDNET_LAUNCH_REGISTRY"
 #: Default ``--params-file``, relative to the working directory or to the repository.
 DEFAULT_PARAMS = Path("ros2_ws") / "config" / "hybridnet.yaml"
 
-__all__ = ["NODES", "ChildSpec", "LaunchError", "RespawnPolicy", "Supervisor", "main"]
+# The supervisor's names stay importable from here, where they used to live.
+__all__ = [
+    "NODES",
+    "ChildSpec",
+    "LaunchError",
+    "Outcome",
+    "RespawnPolicy",
+    "Supervisor",
+    "main",
+]
 
 
 # --- registry and command lines ---------------------------------------------------------
