@@ -75,7 +75,6 @@ def sim_fleet_argv(
         "--home-lon", f"{lon[0]:.9f}",
         "--home-alt-m", f"{alt[0]:.3f}",
         "--speedup", f"{speedup:g}",
-        "--allow-unsigned",  # (until the launcher passes a key file to the fleet and bridge)
     ]  # fmt: skip
     if scenario is not None:
         argv += ["--params", str(scenario)]  # the vehicles fly the scenario's Params
@@ -83,3 +82,60 @@ def sim_fleet_argv(
         return argv, None
     wiring = default_vehicles(world.scenario.params.fleet_size, base_port)
     return argv, f"{BRIDGE_NODE}:vehicles:={json.dumps(wiring)}"
+
+
+def fleet_links(
+    argv: list[str],
+    scratch: Path,
+    *,
+    drop: float = 0.0,
+    seed: int = 0,
+    impair_command: list[str] | None = None,
+) -> tuple[list[str], list[str], list[str] | None]:
+    """Sign the fleet's links and, with ``drop``, put a lossy proxy on each of them.
+
+    A fresh MAVLink 2 signing key per vehicle goes into ``scratch/mavlink_keys.json``
+    (mode 0600) for the fleet and the bridge; the bridge's ``state_file`` (what a
+    restarted bridge takes its flights over from) is ``scratch/bridge_state.json``. With
+    ``drop`` > 0, one ``hybridnet-udp-impair --count M`` process listens on the M ports
+    after the fleet's and drops that fraction of the datagrams each way (seeded), and the
+    bridge is wired to it.
+
+    Parameters
+    ----------
+    argv
+        :func:`sim_fleet_argv`'s fleet command line.
+    scratch
+        A private folder that lives as long as the run.
+
+    Returns
+    -------
+    tuple
+        The fleet's command line, the bridge's ``-p`` overrides (``vehicles`` too when a
+        proxy is in between) and the proxy's command line (None without ``drop``).
+    """
+    from hybridnet_nodes.mavlink.signing import generate_key_file
+    from hybridnet_nodes.nodes.mavlink_bridge import default_vehicles
+
+    if not 0.0 <= drop < 1.0:
+        raise ValueError(f"--sim-link-drop={drop}: must be in [0, 1)")
+    fleet = int(argv[argv.index("--fleet") + 1])
+    base = int(argv[argv.index("--base-port") + 1])
+    keys = scratch / "mavlink_keys.json"
+    generate_key_file(keys, range(1, fleet + 1), overwrite=True)
+    overrides = [
+        "-p", f"{BRIDGE_NODE}:key_file:={keys}",
+        "-p", f"{BRIDGE_NODE}:state_file:={scratch / 'bridge_state.json'}",
+    ]  # fmt: skip
+    impair = None
+    if drop > 0:
+        proxy = base + fleet
+        if proxy + fleet - 1 > 65535:
+            raise ValueError(f"--sim-base-port={base}: no room for the link proxies after it")
+        impair = [
+            *(impair_command or ["hybridnet-udp-impair"]),
+            "--listen", str(proxy), "--target", str(base), "--count", str(fleet),
+            "--drop", repr(drop), "--seed", str(seed),
+        ]  # fmt: skip
+        overrides += ["-p", f"{BRIDGE_NODE}:vehicles:={json.dumps(default_vehicles(fleet, proxy))}"]
+    return [*argv, "--key-file", str(keys)], overrides, impair

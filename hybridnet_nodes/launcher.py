@@ -34,6 +34,7 @@ from typing import Any
 
 import yaml
 
+from hybridnet_nodes.dds import ensure_loopback_profile, loopback_profile_env
 from hybridnet_nodes.launch_diagnostics import LaunchDiagnostics
 from hybridnet_nodes.launch_supervisor import (
     GAVE_UP,
@@ -44,8 +45,6 @@ from hybridnet_nodes.launch_supervisor import (
     RespawnPolicy,
     Supervisor,
 )
-
-from hybridnet_nodes.dds import ensure_loopback_profile, loopback_profile_env
 
 #: Node name -> (``module:Class`` for ``--in-process``, console script or argv prefix).
 NODES: dict[str, tuple[str, str | Sequence[str]]] = {
@@ -92,6 +91,8 @@ REPORT_SIGINT_TIMEOUT_S = 30.0
 ABORT_NOTICE_S = 0.2
 SIM_FLEET = "sim-fleet"
 SIM_FLEET_COMMAND = "hybridnet-sim-uav"
+SIM_LINKS = "sim-links"
+IMPAIR_COMMAND = "hybridnet-udp-impair"
 #: The node that gets a SQLite store for the run when it is respawned and has none.
 REGISTRY_NODE = "gd-registry"
 
@@ -420,6 +421,21 @@ def build_parser() -> argparse.ArgumentParser:
         "DIR/trajectory-sys<N>.npz when it stops",
     )
     parser.add_argument(
+        "--sim-link-drop",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="with --sim-uavs: a hybridnet-udp-impair proxy per UAV between the bridge and "
+        "the fleet drops this fraction of the datagrams each way (default: 0, no proxy)",
+    )
+    parser.add_argument(
+        "--sim-link-seed",
+        type=int,
+        default=0,
+        metavar="S",
+        help="seed of the --sim-link-drop proxies (default: 0)",
+    )
+    parser.add_argument(
         "--report",
         type=Path,
         metavar="DIR",
@@ -485,6 +501,47 @@ def check_supervision(args: argparse.Namespace) -> None:
         raise LaunchError("--max-restarts must be >= 0 and --restart-window-s > 0")
 
 
+def _sim_children(
+    args: argparse.Namespace, params: Path | None, scratch: Path
+) -> tuple[list[ChildSpec], list[str]]:
+    """The simulated fleet (and its lossy link proxies) and the bridge's overrides."""
+    from hybridnet_nodes.launch_sim import fleet_links, sim_fleet_argv
+
+    try:
+        argv, vehicles = sim_fleet_argv(
+            command_of(SIM_FLEET_COMMAND),
+            args.scenario.resolve() if args.scenario else None,
+            params.resolve() if params else None,
+            args.speedup,
+            args.sim_base_port,
+        )
+        argv, overrides, impair = fleet_links(
+            argv,
+            scratch,
+            drop=args.sim_link_drop,
+            seed=args.sim_link_seed,
+            impair_command=command_of(IMPAIR_COMMAND),
+        )
+    except ValueError as exc:  # a bad scenario, port or drop rate: a usage error
+        raise LaunchError(str(exc)) from None
+    if args.sim_log is not None:
+        args.sim_log.mkdir(parents=True, exist_ok=True)
+        argv += ["--trajectory-log", str(args.sim_log.resolve() / "trajectory.npz")]
+    # Never respawned: a new simulator would be new vehicles on the ground. Its death is
+    # the loss of its UAVs, which the bridge and the graph handle.
+    children = [ChildSpec(SIM_FLEET, argv, respawn=False, critical=False)]
+    if impair is not None:
+        # The simulated radio links: a restarted proxy is the links coming back.
+        children.append(ChildSpec(SIM_LINKS, impair, respawn=True, critical=False))
+    elif vehicles is not None:
+        overrides = ["-p", vehicles, *overrides]
+    if args.report is not None:
+        # Node-scoped: the parameter file's own flight-report section would win over a
+        # global -p.
+        overrides += ["-p", f"hybridnet_flight_report:out_dir:={args.report.resolve()}"]
+    return children, overrides
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``hybridnet-launch``.
 
@@ -533,40 +590,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.in_process:
             return run_in_process(registry, names, ros_args)
         check_supervision(args)
+        if args.sim_link_drop and not args.sim_uavs:
+            raise LaunchError("--sim-link-drop needs --sim-uavs")
         extra = []
         overrides: list[str] = []
-        if args.sim_uavs:
-            from hybridnet_nodes.launch_sim import sim_fleet_argv
-
-            try:
-                argv, vehicles = sim_fleet_argv(
-                    command_of(SIM_FLEET_COMMAND),
-                    args.scenario.resolve() if args.scenario else None,
-                    params.resolve() if params else None,
-                    args.speedup,
-                    args.sim_base_port,
-                )
-            except ValueError as exc:  # a bad scenario or port: a usage error
-                raise LaunchError(str(exc)) from None
-            if args.sim_log is not None:
-                args.sim_log.mkdir(parents=True, exist_ok=True)
-                argv += ["--trajectory-log", str(args.sim_log.resolve() / "trajectory.npz")]
-            # Never respawned: a new simulator would be new vehicles on the ground. Its
-            # death is the loss of its UAVs, which the bridge and the graph handle.
-            extra.append(ChildSpec(SIM_FLEET, argv, respawn=False, critical=False))
-            overrides = [] if vehicles is None else ["-p", vehicles]
-            if args.report is not None:
-                # Node-scoped: the parameter file's own flight-report section would win
-                # over a global -p.
-                overrides += ["-p", f"hybridnet_flight_report:out_dir:={args.report.resolve()}"]
         with contextlib.ExitStack() as cleanup:
+            # The run's private files (keys, the bridge's state, the registry's store),
+            # removed with it.
+            scratch = Path(
+                cleanup.enter_context(tempfile.TemporaryDirectory(prefix="hybridnet-launch-"))
+            )
+            if args.sim_uavs:
+                extra, overrides = _sim_children(args, params, scratch)
             if args.respawn and REGISTRY_NODE in names and not registry_store_configured(params):
-                # A respawned registry reloads this run's GDs, not the scenario's: a store
-                # for the run, removed with it.
-                scratch = cleanup.enter_context(
-                    tempfile.TemporaryDirectory(prefix="hybridnet-launch-")
-                )
-                store = Path(scratch) / "gd_registry.sqlite"
+                # A respawned registry reloads this run's GDs, not the scenario's.
+                store = scratch / "gd_registry.sqlite"
                 overrides += ["-p", f"hybridnet_gd_registry:store_path:={store}"]
             if overrides:
                 ros_args = [*(ros_args or ["--ros-args"]), *overrides]

@@ -78,8 +78,9 @@ SNAPSHOT_KEYS = (
 
 #: Uploads of one in-flight update before giving up on a vehicle that keeps moving on.
 UPDATE_ATTEMPTS = 3
-#: GLOBAL_POSITION_INT period asked of a vehicle that flies (wall clock), seconds.
-POSITION_INTERVAL_S = 0.02
+#: GLOBAL_POSITION_INT period asked of a vehicle that flies (wall clock), seconds: at a
+#: 50x speed-up one sample is 0.5 s of flight, the resolution of take-off and landing.
+POSITION_INTERVAL_S = 0.01
 
 
 class MissionState(str, Enum):
