@@ -112,6 +112,11 @@ class MavlinkError(Exception):
         self.result = result
 
 
+class MavlinkTimeout(MavlinkError):
+    """The peer did not answer after the last retry (``result`` None): on a lossy link,
+    trying the whole operation again may succeed."""
+
+
 def result_name(code: int, enum: type[IntEnum] = MissionResult) -> str:
     """``MAV_MISSION_ACCEPTED``-style name of a result code, or ``UNKNOWN(<code>)``."""
     try:

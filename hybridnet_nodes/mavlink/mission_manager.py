@@ -53,7 +53,13 @@ from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.planning.resume import resume_route
 from hybridnet_core.planning.waypoints import ROLE_HOVER, ROLE_TRANSIT
 from hybridnet_core.terrain.model import Terrain
-from hybridnet_nodes.mavlink.adapter import Command, MavlinkError, MissionItem, mavlink
+from hybridnet_nodes.mavlink.adapter import (
+    Command,
+    MavlinkError,
+    MavlinkTimeout,
+    MissionItem,
+    mavlink,
+)
 from hybridnet_nodes.mavlink.mission_builder import (
     build_mission,
     check_route,
@@ -78,6 +84,9 @@ SNAPSHOT_KEYS = (
 
 #: Uploads of one in-flight update before giving up on a vehicle that keeps moving on.
 UPDATE_ATTEMPTS = 3
+#: Tries of an upload (or of its read-back) that timed out: each already retries every
+#: message ``retries`` times, but at 40 % loss each way one item in ~60 still runs out.
+TRANSFER_ATTEMPTS = 3
 #: GLOBAL_POSITION_INT period asked of a vehicle that flies (wall clock), seconds: at a
 #: 50x speed-up one sample is 0.5 s of flight, the resolution of take-off and landing.
 POSITION_INTERVAL_S = 0.01
@@ -413,10 +422,17 @@ class VehicleMission:
             self._message = message
 
     def _transfer(self, items: tuple[MissionItem, ...]) -> None:
+        """Upload, then read back and compare; a transfer that timed out (the link, not
+        the vehicle, said no) is tried again, up to :data:`TRANSFER_ATTEMPTS` times."""
         t0 = time.monotonic()
-        self._link.upload_mission(items)
-        self._link.verify_mission(items)
+        _again(self._link.upload_mission, items, self._lost_check)
+        # (a failed read-back re-reads: the upload the vehicle ACKed stands)
+        _again(self._link.verify_mission, items, self._lost_check)
         self._upload_s = time.monotonic() - t0
+
+    def _lost_check(self) -> None:
+        if self._state == MissionState.LOST:
+            raise MavlinkError(f"UAV {self.uav} was lost during the transfer")
 
     def _fly(self, route: Route) -> None:
         plan = build_mission(
@@ -630,6 +646,18 @@ class VehicleMission:
             roles=(*old.roles[: r + 1], *rest.roles[1:], ""),
             served_xy=served,
         )
+
+
+def _again(operation: Callable[..., Any], items: Any, check: Callable[[], None]) -> Any:
+    """``operation(items)``, again after a timeout (not after the vehicle's answer)."""
+    for attempt in range(TRANSFER_ATTEMPTS):
+        check()
+        try:
+            return operation(items)
+        except MavlinkTimeout:
+            if attempt == TRANSFER_ATTEMPTS - 1:
+                raise
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def _same_items(got: Sequence[MissionItem], want: Sequence[MissionItem]) -> bool:

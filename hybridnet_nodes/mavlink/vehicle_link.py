@@ -42,6 +42,7 @@ from hybridnet_nodes.mavlink.adapter import (
     Command,
     CommandResult,
     MavlinkError,
+    MavlinkTimeout,
     MissionItem,
     MissionResult,
     MissionType,
@@ -477,7 +478,7 @@ class VehicleLink:
                             if ignored_ack is not None
                             else ""
                         )
-                        raise MavlinkError(
+                        raise MavlinkTimeout(
                             f"mission upload to system {ts} timed out after {self.retries} "
                             f"retries (waiting after {where}){also}"
                         )
@@ -601,7 +602,7 @@ class VehicleLink:
                             )
                             self.last_download_stats = stats
                             self._lossy = True
-                            raise MavlinkError(
+                            raise MavlinkTimeout(
                                 f"mission download from system {ts} timed out after "
                                 f"{self.retries} retries (waiting for item {seq} of {count})"
                             )
@@ -773,7 +774,7 @@ class VehicleLink:
                         log.info("%s to system %d: confirmed by the vehicle's state", name, ts)
                         return CommandResult.ACCEPTED
                     if confirmation >= retries:
-                        raise MavlinkError(
+                        raise MavlinkTimeout(
                             f"{name} to system {ts}: no COMMAND_ACK after {retries} retries"
                         )
                     confirmation += 1
@@ -907,7 +908,7 @@ class VehicleLink:
             got = self._get(deadline)
             if got is None:
                 if retries_left == 0:
-                    raise MavlinkError(
+                    raise MavlinkTimeout(
                         f"system {self.target_system}: no {what} after {self.retries} retries"
                     )
                 retries_left -= 1

@@ -22,8 +22,10 @@ from e2e_support import BIN, Proc, env, wait_for
 from hybridnet_core.flight_report import flown_clearance_m
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.planning.clearance import fleet_clearance_m
+from hybridnet_core.planning.motion import segment_times_s
 from hybridnet_core.report.strict_json import loads_strict
 from hybridnet_core.stages import scenario_world
+from hybridnet_core.uav_models import UavModels
 from hybridnet_nodes.launch_sim import sim_fleet_argv
 from hybridnet_nodes.mavlink.adapter import free_loopback_port_block
 from hybridnet_nodes.mavlink.signing import generate_key_file
@@ -121,7 +123,20 @@ def test_main_command_flies_every_mission(tmp_path: Path) -> None:
         check_flight(u, flown_track(logs / f"trajectory-sys{u['uav'] + 1}.npz", scenario), scenario)
     for name in ("flight_tracks.png", "flight_altitude.png", "flight_report.txt"):
         assert (out_dir / name).stat().st_size > 0
-    assert report["planned"]["ert_s"] == pytest.approx(report["configuration"]["ert_s"], rel=0.02)
+    # The planned missions add the vertical take-off from the pad and the landing on it to
+    # the configuration's routes (the t_j of (42)).
+    world = scenario_world(str(scenario))
+    models = UavModels.from_params(world.scenario.params)
+    longest = max(report["uavs"], key=lambda u: u["planned"]["flight_time_s"])
+    first, last = np.array(longest["planned_xyz"][0]), np.array(longest["planned_xyz"][-1])
+    pad = float(world.terrain.height_at(first[0], first[1]))
+    vertical = segment_times_s(
+        np.array([[first[0], first[1], pad], first, last, [first[0], first[1], pad]]),
+        models.limits,
+    )
+    assert report["planned"]["ert_s"] == pytest.approx(
+        report["configuration"]["ert_s"] + vertical[0] + vertical[2], rel=0.02
+    )
     assert "fleet: ERT" in result.stdout
     assert "flight-report exited(0)" in result.stdout
 

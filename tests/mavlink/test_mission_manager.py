@@ -10,7 +10,13 @@ import pytest
 
 from hybridnet_core.geodesy import GeoFrame
 from hybridnet_core.terrain.model import Terrain
-from hybridnet_nodes.mavlink.adapter import Command, mavlink
+from hybridnet_nodes.mavlink.adapter import (
+    Command,
+    MavlinkError,
+    MavlinkTimeout,
+    MissionResult,
+    mavlink,
+)
 from hybridnet_nodes.mavlink.mission_builder import build_mission
 from hybridnet_nodes.mavlink.mission_manager import MissionState, Route, VehicleMission
 
@@ -55,6 +61,8 @@ class FakeLink:
         self.closed = False
         self.vehicle_items: tuple | None = None  # what a download returns (else the upload)
         self.restored: tuple | None = None
+        self.upload_timeouts = 0  # uploads that time out first
+        self.reject_upload = False
         self.downloads = 0
 
     def telemetry(self) -> Tel:
@@ -76,6 +84,11 @@ class FakeLink:
         self.restored = args
 
     def upload_mission(self, items) -> float:
+        if self.upload_timeouts:
+            self.upload_timeouts -= 1
+            raise MavlinkTimeout("mission upload timed out (test)")
+        if self.reject_upload:
+            raise MavlinkError("rejected (test)", MissionResult.NO_SPACE)
         self.uploads.append(tuple(items))
         if self.advance_on_upload:
             self.tel = replace(self.tel, mission_current=self.advance_on_upload.pop(0), reached=())
@@ -336,3 +349,31 @@ def test_a_vehicle_heard_again_with_another_mission_is_failed(mission) -> None:
     m.poll()
     wait(lambda: m.state == MissionState.FAILED)
     assert "not the one uploaded" in m.status().message
+
+
+def test_a_timed_out_transfer_is_tried_again_a_rejected_one_is_not(mission) -> None:
+    m, link, _ = mission
+    link.upload_timeouts = 2  # lost on the link twice; the third try gets through
+    m.set_route(ROUTE)
+    wait(lambda: m.state == MissionState.FLYING)
+    assert len(link.uploads) == 1
+    m2_link = FakeLink()
+    m2_link.reject_upload = True
+    m2 = VehicleMission(0, m2_link, FRAME, TERRAIN, 20.0)
+    m2.start()
+    try:
+        m2.set_route(ROUTE)
+        wait(lambda: m2.state == MissionState.FAILED)
+        assert "NO_SPACE" in m2.status().message
+    finally:
+        m2.close()
+    link3 = FakeLink()
+    link3.upload_timeouts = 3  # every try times out: failed, naming the timeout
+    m3 = VehicleMission(0, link3, FRAME, TERRAIN, 20.0)
+    m3.start()
+    try:
+        m3.set_route(ROUTE)
+        wait(lambda: m3.state == MissionState.FAILED)
+        assert "timed out" in m3.status().message and link3.uploads == []
+    finally:
+        m3.close()
