@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from e2e_support import BIN, Proc, env, wait_for
+from e2e_support import BIN, SMALL, Proc, env, wait_for
 
 from hybridnet_core.flight_report import flown_clearance_m
 from hybridnet_core.geodesy import GeoFrame
@@ -31,14 +31,6 @@ from hybridnet_nodes.mavlink.adapter import free_loopback_port_block
 from hybridnet_nodes.mavlink.signing import generate_key_file
 from hybridnet_nodes.nodes.mavlink_bridge import PARAMETERS as BRIDGE_PARAMETERS
 
-SMALL = {
-    "seed": 5,
-    "area": {"width_m": 1500, "height_m": 1500},
-    "terrain": {"source": "synthetic", "relief_m": 60, "seed": 4},
-    "gds": {"count": 40},
-    "eoc": {"x_m": 0, "y_m": 0},
-    "params": {"fleet_size": 3, "moead_pop_size": 12, "moead_generations": 10},
-}
 #: Two UAVs fly in this one (checked below), so one can be lost and the other take over.
 TWO_UAVS = {
     "seed": 11,

@@ -18,17 +18,9 @@ from pathlib import Path
 
 import pytest
 import yaml
-from e2e_support import BIN, REPO, Proc, alive, tool, wait_for
+from e2e_support import BIN, REPO, SMALL, Proc, alive, tool, wait_for
 from mcap_ros2.reader import read_ros2_messages
 
-SMALL = {
-    "seed": 5,
-    "area": {"width_m": 1500, "height_m": 1500},
-    "terrain": {"source": "synthetic", "relief_m": 60, "seed": 4},
-    "gds": {"count": 40},
-    "eoc": {"x_m": 0, "y_m": 0},
-    "params": {"fleet_size": 3, "moead_pop_size": 12, "moead_generations": 10},
-}
 FLEET = SMALL["params"]["fleet_size"]
 LAUNCHED = "gd-registry,tdcc-election,network-configurator,uav-assignment,path-planner"
 PATH_0 = "/hybridnet/uav_0/path"

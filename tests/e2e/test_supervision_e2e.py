@@ -28,20 +28,12 @@ from pathlib import Path
 
 import pytest
 import yaml
-from e2e_support import BIN, Proc, alive, wait_for
+from e2e_support import BIN, SMALL, Proc, alive, wait_for
 
 from hybridnet_core.report.strict_json import loads_strict
 from hybridnet_nodes.mavlink.adapter import free_loopback_port_block
 
-#: One UAV flies a ~170 s mission (tests/e2e/test_flight_e2e.py's small scenario).
-SMALL = {
-    "seed": 5,
-    "area": {"width_m": 1500, "height_m": 1500},
-    "terrain": {"source": "synthetic", "relief_m": 60, "seed": 4},
-    "gds": {"count": 40},
-    "eoc": {"x_m": 0, "y_m": 0},
-    "params": {"fleet_size": 3, "moead_pop_size": 12, "moead_generations": 10},
-}
+#: In SMALL, UAV 0 flies a ~170 s mission.
 FLYING = "UAV 0: flying"
 
 

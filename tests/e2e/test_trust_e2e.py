@@ -22,20 +22,11 @@ from pathlib import Path
 
 import pytest
 import yaml
-from e2e_support import BIN, Proc, wait_for
+from e2e_support import BIN, SMALL, Proc, wait_for
 
 from hybridnet_core.flight_verdict import FLOWN_TOLERANCE
 from hybridnet_core.report.strict_json import loads_strict
 from hybridnet_nodes.mavlink.adapter import free_loopback_port_block, mavlink
-
-SMALL = {
-    "seed": 5,
-    "area": {"width_m": 1500, "height_m": 1500},
-    "terrain": {"source": "synthetic", "relief_m": 60, "seed": 4},
-    "gds": {"count": 40},
-    "eoc": {"x_m": 0, "y_m": 0},
-    "params": {"fleet_size": 3, "moead_pop_size": 12, "moead_generations": 10},
-}
 
 
 def launch(tmp_path: Path, *extra: str, speedup: str = "50") -> tuple[Proc, Path]:
