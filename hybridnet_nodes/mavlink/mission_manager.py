@@ -69,7 +69,7 @@ from hybridnet_nodes.mavlink.vehicle_link import AIRBORNE_STATES
 
 #: A vehicle that lands without evidence for every item gets this long for the evidence
 #: (MISSION_CURRENT streams at 1 Hz) before it is failed, wall seconds.
-LANDING_GRACE_S = 3.0
+LANDING_GRACE_S = 5.0
 #: The period of the vehicle's HEARTBEAT that ``missed_heartbeats`` counts, seconds.
 HEARTBEAT_PERIOD_S = 1.0
 #: Mission states of a vehicle busy with a mission (re-attach instead of a new flight).
