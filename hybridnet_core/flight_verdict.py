@@ -14,7 +14,10 @@ items. ``docs/mavlink.md`` ("Flight verdicts") lists the rules.
   order or without evidence, the mission restarted, the UAV was lost for a while, or the
   flown time or energy differs from the plan by more than the tolerance.
 * ``failed``: flown energy over E_max (a real battery would have been empty), or the
-  bridge's state is ``failed`` / ``lost`` / anything but a landing after the mission.
+  bridge's state is ``failed`` or ``lost``.
+
+A mission still under way (a partial report: ``waiting``, ``uploading``, ``uploaded``,
+``flying``) is not judged: its state is the bridge's, with the reasons known so far.
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ FLOWN_TOLERANCE = 0.03
 COMPLETE = "complete"
 DEGRADED = "degraded"
 FAILED = "failed"
+#: Bridge states of a mission that has not ended (only in a partial report).
+UNDER_WAY = ("waiting", "uploading", "uploaded", "flying")
 
 
 @dataclass(frozen=True)
@@ -121,6 +126,9 @@ def judge_flight(
         raise ValueError(f"tolerance={tolerance!r}: must be finite and >= 0")
     fatal: list[str] = []
     reasons: list[str] = []
+    if bridge_state in UNDER_WAY:
+        under_way = (*_sequence_reasons(evidence, ended=False), bridge_message)
+        return Verdict(bridge_state, tuple(r for r in under_way if r))
     if bridge_state != COMPLETE:
         fatal.append(f"{bridge_state}: {bridge_message}" if bridge_message else bridge_state)
     if flown is not None and flown.energy_j > e_max_j:
@@ -140,7 +148,7 @@ def judge_flight(
     return Verdict(DEGRADED if reasons else COMPLETE, tuple(reasons))
 
 
-def _sequence_reasons(ev: FlightEvidence) -> list[str]:
+def _sequence_reasons(ev: FlightEvidence, *, ended: bool = True) -> list[str]:
     out = []
     counts = Counter(ev.reached)
     twice = sorted(k for k, n in counts.items() if n > 1)
@@ -152,7 +160,7 @@ def _sequence_reasons(ev: FlightEvidence) -> list[str]:
         out.append(f"items reached out of order: {_ranges(sorted(set(backwards)))}")
     if ev.restarts:
         out.append(f"mission restarted {ev.restarts} time(s) (current item moved back)")
-    missing = ev.missing()
+    missing = ev.missing() if ended else []
     if missing:
         out.append(f"no evidence that items {_ranges(missing)} were flown")
     return out

@@ -108,3 +108,10 @@ def test_lost_then_re_attached_and_no_flown_cost_are_degraded() -> None:
 def test_bad_tolerance_is_refused() -> None:
     with pytest.raises(ValueError, match=r"tolerance=-0\.1"):
         judge_flight("complete", evidence(), PLAN, PLAN, E_MAX, tolerance=-0.1)
+
+
+def test_a_mission_under_way_is_not_judged() -> None:
+    ev = evidence(reached=(0, 1, 1), highest_current=2, landed=False)
+    v = judge_flight("flying", ev, PLAN, None, E_MAX, bridge_message="")
+    assert v.state == "flying"
+    assert v.reasons == ("items reached more than once: 1",)  # known so far; none missing

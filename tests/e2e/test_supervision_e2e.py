@@ -7,7 +7,7 @@
    exit 0.
 2. kill -9 of the simulated fleet mid-flight: not restarted, no node is stopped because
    of it; the bridge declares the flying UAV lost, the report is written (the UAV
-   ``lost`` with a reason) and the launcher exits non-zero.
+   ``failed``, "lost: ..." with the reason) and the launcher exits non-zero.
 3. SIGINT to the launcher mid-flight: the report is written partial (strict JSON), the
    launcher exits with its 130.
 4. A node dying past its restart budget stops the operation: the report is written
@@ -254,7 +254,8 @@ def test_a_dead_fleet_loses_its_uavs_and_the_others_go_on(
     report = loads_strict((run.out_dir / "flight_report.json").read_text())
     assert report["complete"] is False and report["partial"] is False
     flown = {u["uav"]: u for u in report["uavs"]}
-    assert flown[0]["state"] == "lost" and flown[0]["message"], flown[0]
+    assert flown[0]["state"] == "failed", flown[0]
+    assert flown[0]["message"].startswith("lost: nothing heard for"), flown[0]
     assert "flight-report exited(1); stopped the others" in run.out
 
 
@@ -269,7 +270,7 @@ def test_sigint_mid_flight_writes_a_partial_report(tmp_path: Path, launches: lis
     assert report["partial"] is True and report["complete"] is False
     assert report["problem"].startswith("interrupted by SIGINT before every mission ended")
     assert "UAV 0" in report["problem"]
-    assert report["uavs"][0]["state"] not in ("complete", "lost", "failed")
+    assert report["uavs"][0]["state"] == "flying"  # not judged: it had not ended
     assert "flight-report: exited(130)" in run.out
 
 

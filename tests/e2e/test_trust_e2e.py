@@ -74,7 +74,7 @@ def uploads_per_vehicle(text: str) -> dict[int, int]:
 
 
 def pid_of(proc: Proc, name: str) -> int:
-    pids = re.findall(rf"\] {name}: running \(pid (\d+)\)", "".join(proc.stdout))
+    pids = re.findall(rf"\] {name}: running[^(\n]*\(pid (\d+)\)", "".join(proc.stdout))
     assert pids, f"{name} not started"
     return int(pids[-1])
 
