@@ -79,7 +79,7 @@ _BUSY_MISSION_STATES = frozenset(
 #: Keys of :meth:`VehicleMission.snapshot`.
 SNAPSHOT_KEYS = (
     "state", "message", "reached_log", "highest_current", "restarts", "airborne_since_s",
-    "landed_at_s", "time_boot_s", "updates", "upload_s", "lost_s",
+    "landed_at_s", "time_boot_s", "updates", "upload_s", "lost_s", "started_at_s",
 )  # fmt: skip
 
 #: Uploads of one in-flight update before giving up on a vehicle that keeps moving on.
@@ -198,6 +198,9 @@ class VehicleMission:
     saved : mapping
         A :meth:`snapshot` of an earlier bridge process, taken over if the vehicle turns
         out to be busy with that flight (else ignored).
+    on_change : callable
+        Called (from the worker) after each step of a flight that a restarted bridge
+        needs: the transfer, the start; the bridge saves :meth:`snapshot` then.
     """
 
     def __init__(
@@ -215,6 +218,7 @@ class VehicleMission:
         log: Callable[[str, str], None] | None = None,
         mission_cost: Callable[[np.ndarray, np.ndarray], Any] | None = None,
         saved: Mapping[str, Any] | None = None,
+        on_change: Callable[[], None] | None = None,
     ) -> None:
         if missed_heartbeats < 1:
             raise ValueError(f"missed_heartbeats={missed_heartbeats}: must be >= 1")
@@ -247,6 +251,8 @@ class VehicleMission:
         self._lost_s = 0.0
         self._reattach = False  # the worker should re-attach a lost vehicle heard again
         self._landed_wall: float | None = None
+        self._on_change = on_change or (lambda: None)
+        self._started_at_s: float | None = None  # the vehicle's clock at MISSION_START
         self._thread = threading.Thread(target=self._work, name=f"uav_{uav}_mission", daemon=True)
 
     # -- called from the node ---------------------------------------------------------
@@ -293,6 +299,8 @@ class VehicleMission:
 
     def snapshot(self) -> dict[str, Any]:
         """What a restarted bridge needs to take this flight over (JSON-able)."""
+        if self._saved is not None and not self._checked_busy:
+            return dict(self._saved)  # not taken over yet: keep what the last process saw
         tel = self._link.telemetry()
         return {
             "state": self._state.value,
@@ -306,6 +314,7 @@ class VehicleMission:
             "updates": self._updates,
             "upload_s": self._upload_s,
             "lost_s": self._lost_s,
+            "started_at_s": self._started_at_s,
         }
 
     def poll(self) -> MissionState:
@@ -463,12 +472,19 @@ class VehicleMission:
             self._flight = flight
             self._price(flight)
         self._set(MissionState.UPLOADED, f"{len(plan.items)} items verified")
+        self._on_change()
         # Each of these is skipped when the vehicle's state already shows it (a lost ACK
         # of an earlier attempt, or another ground station): MISSION_START never twice.
         self._link.set_auto_mode()
         self._link.arm()
+        # Saved before the start: a bridge killed between the start and the first
+        # "airborne" it hears takes the take-off time from here (the vehicle lifts off
+        # when started).
+        self._started_at_s = self._link.telemetry().time_boot_s
+        self._on_change()
         self._link.start_mission(0, len(plan.items) - 1)
         self._set(MissionState.FLYING)
+        self._on_change()
         self._log("info", f"UAV {self.uav}: flying {len(plan.items)} items")
 
     # -- taking a flight over -----------------------------------------------------------
@@ -512,13 +528,18 @@ class VehicleMission:
             how = "its mission differs from the current plan (updated in flight)"
         saved = self._saved
         if saved is not None and _same_boot(saved, tel):
+            since = saved.get("airborne_since_s")
+            if since is None and saved.get("started_at_s") is not None:
+                since = saved["started_at_s"]  # killed before it heard the take-off
+                how += " (take-off time: its MISSION_START)"
             link.restore_flight(
                 saved.get("reached_log") or [],
                 saved.get("highest_current"),
                 int(saved.get("restarts") or 0),
-                saved.get("airborne_since_s"),
+                since,
                 saved.get("landed_at_s"),
             )
+            self._started_at_s = saved.get("started_at_s")
             self._updates = int(saved.get("updates") or 0)
             self._upload_s = saved.get("upload_s")
             self._lost_s = float(saved.get("lost_s") or 0.0)

@@ -294,6 +294,9 @@ class VehicleLink:
         self.retries = retries
         self.heartbeat_period_s = heartbeat_period_s
         self.on_reached = on_reached
+        #: Called from the receive thread after a take-off or a landing was seen (keep it
+        #: short): the bridge saves the flight's evidence at once.
+        self.on_flight_event: Callable[[], None] | None = None
         self.signer = signer
 
         self._conn: Any = None
@@ -1000,6 +1003,7 @@ class VehicleLink:
                 self._queue.put_nowait(msg)
             return
         reached: int | None = None
+        event = False
         with self._cond:
             tel = self._tel
             if kind == "HEARTBEAT":
@@ -1033,6 +1037,7 @@ class VehicleLink:
                     since, landed = tel.time_boot_s, None  # a (new) take-off
                 elif not up and since is not None and landed is None:
                     landed = tel.time_boot_s
+                event = (since, landed) != (tel.airborne_since_s, tel.landed_at_s)
                 tel = _replace(
                     tel,
                     airborne_since_s=since,
@@ -1095,6 +1100,11 @@ class VehicleLink:
                 self.on_reached(reached)
             except Exception:
                 log.exception("on_reached(%d) failed", reached)
+        if event and self.on_flight_event is not None:
+            try:
+                self.on_flight_event()
+            except Exception:
+                log.exception("on_flight_event failed")
 
     def _count_foreign(self) -> None:
         with self._cond:

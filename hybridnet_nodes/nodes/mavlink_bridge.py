@@ -201,6 +201,7 @@ class MavlinkBridgeNode(StageNode):
         self._state_file = str(value["state_file"])
         saved = load_state_file(self._state_file)
         self._saved_text = ""
+        self._save_lock = threading.Lock()  # the timer, the workers and the links save
         self._session = uuid.uuid4().hex[:12]
         self.frame = GeoFrame.of_terrain(
             self.world.terrain,
@@ -258,7 +259,9 @@ class MavlinkBridgeNode(StageNode):
                 log=self._log,
                 mission_cost=mission_cost,
                 saved=saved.get(sysid),
+                on_change=self._save_state,
             )
+            link.on_flight_event = self._save_state
             mission.start()
             self.missions.append(mission)
             self._fix.append(self.create_publisher(NavSatFix, topics.uav_fix_topic(j), STATE_QOS))
@@ -399,15 +402,17 @@ class MavlinkBridgeNode(StageNode):
         """Rewrite the ``state_file`` when a flight's evidence changed."""
         if not self._state_file:
             return
-        flights = {self._wiring[j][0]: m.snapshot() for j, m in enumerate(self.missions)}
-        text = dumps(flights)
-        if text == self._saved_text:
-            return
-        try:
-            write_state_file(self._state_file, flights)
-            self._saved_text = text
-        except OSError as exc:
-            self.reject("state_file", MessageError("state_file", self._state_file, str(exc)))
+        with self._save_lock:
+            missions = list(self.missions)  # (complete once the constructor is done)
+            flights = {self._wiring[j][0]: m.snapshot() for j, m in enumerate(missions)}
+            text = dumps(flights)
+            if text == self._saved_text or len(missions) < len(self._wiring):
+                return
+            try:
+                write_state_file(self._state_file, flights)
+                self._saved_text = text
+            except OSError as exc:
+                self.reject("state_file", MessageError("state_file", self._state_file, str(exc)))
 
     def destroy_node(self) -> None:
         for mission in self.missions:

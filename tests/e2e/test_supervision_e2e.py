@@ -270,7 +270,8 @@ def test_sigint_mid_flight_writes_a_partial_report(tmp_path: Path, launches: lis
     assert report["partial"] is True and report["complete"] is False
     assert report["problem"].startswith("interrupted by SIGINT before every mission ended")
     assert "UAV 0" in report["problem"]
-    assert report["uavs"][0]["state"] == "flying"  # not judged: it had not ended
+    # Not judged: it had not ended (the report may not have heard "flying" yet).
+    assert report["uavs"][0]["state"] in ("waiting", "uploading", "uploaded", "flying")
     assert "flight-report: exited(130)" in run.out
 
 
