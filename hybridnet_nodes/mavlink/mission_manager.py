@@ -505,12 +505,16 @@ class VehicleMission:
         ):
             time.sleep(0.05)
             tel = link.telemetry()
-        busy = (
-            tel.armed
-            or tel.landed_state in AIRBORNE_STATES
-            or tel.mission_state in _BUSY_MISSION_STATES
+        unknown = tel.landed_state is None and tel.mission_state in (
+            None,
+            mavlink.MISSION_STATE_UNKNOWN,
         )
-        if not busy:
+        busy = (
+            tel.landed_state in AIRBORNE_STATES
+            or tel.mission_state in _BUSY_MISSION_STATES
+            or (tel.armed and unknown)  # armed, and it cannot tell us more: assume flying
+        )
+        if not busy:  # (armed on the ground with the mission not started: start it)
             if tel.mission_state == mavlink.MISSION_STATE_NOT_STARTED:
                 items = link.download_mission()
                 if _same_items(items, planned.items):

@@ -377,3 +377,18 @@ def test_a_timed_out_transfer_is_tried_again_a_rejected_one_is_not(mission) -> N
         assert "timed out" in m3.status().message and link3.uploads == []
     finally:
         m3.close()
+
+
+def test_an_armed_vehicle_on_the_ground_with_the_plan_is_started_not_monitored() -> None:
+    # The last bridge died between ARM and MISSION_START.
+    link = FakeLink()
+    link.tel = Tel(armed=True, mission_state=mavlink.MISSION_STATE_NOT_STARTED)
+    link.vehicle_items = _planned_items()
+    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0)
+    m.start()
+    try:
+        m.set_route(ROUTE)
+        wait(lambda: m.state == MissionState.FLYING)
+        assert link.uploads == [] and link.calls[-1] == "start 0-4"
+    finally:
+        m.close()
