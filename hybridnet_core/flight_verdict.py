@@ -61,6 +61,9 @@ class FlightEvidence:
         The vehicle reported itself on the ground and disarmed after being airborne.
     lost_s
         Wall seconds the UAV spent declared lost before it was re-attached (0: never).
+    energy_after_landing
+        The flown energy comes from a battery reading taken on the ground after the
+        landing (an earlier one misses the end of the flight).
     """
 
     items: int
@@ -69,6 +72,7 @@ class FlightEvidence:
     restarts: int
     landed: bool
     lost_s: float = 0.0
+    energy_after_landing: bool = True
 
     def missing(self) -> list[int]:
         """Items with no evidence of having been flown (neither reached nor flown past)."""
@@ -143,6 +147,8 @@ def judge_flight(
             reasons.append("no flown time and energy (take-off or landing not seen)")
         else:
             reasons += _cost_reasons(planned, flown, tolerance)
+            if not evidence.energy_after_landing:
+                reasons.append("flown energy from a battery reading before the landing")
     if fatal:
         return Verdict(FAILED, (*fatal, *reasons))
     return Verdict(DEGRADED if reasons else COMPLETE, tuple(reasons))

@@ -16,6 +16,7 @@ a current item that moves back without the ground station having set it.
 from __future__ import annotations
 
 import hashlib
+import time
 from collections import deque
 from dataclasses import dataclass
 
@@ -23,8 +24,12 @@ from dataclasses import dataclass
 QUALITY_WINDOW = 256
 #: A repeat of one of this many most recent packets, byte for byte, is a duplicate.
 _DUPLICATE_MEMORY = 64
-#: A sequence number this far behind the newest is late; farther is a new run (a reboot).
-_LATE_SPAN = 128
+#: A packet at most this many sequence numbers behind the newest, arriving this soon after
+#: it, is late (reordered on the way); anything else starts a new run of numbers: after an
+#: outage of more than 128 packets (about half a second of 100 Hz streams) the next one
+#: is *ahead* by more than half the 256 numbers, and after a reboot anything goes.
+_LATE_SPAN = 32
+_LATE_WINDOW_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -42,6 +47,7 @@ class LinkQuality:
         if window < 1:
             raise ValueError(f"window={window}: must be >= 1")
         self._newest: int | None = None
+        self._newest_at = 0.0  # when the newest arrived (monotonic s)
         self._recent: deque[bytes] = deque(maxlen=_DUPLICATE_MEMORY)
         # one entry per sequence number the vehicle sent since we listen: arrived or not
         self._history: deque[bool] = deque(maxlen=window)
@@ -60,21 +66,23 @@ class LinkQuality:
             return True
         return False
 
-    def observe(self, seq: int, packet: bytes) -> PacketFate:
+    def observe(self, seq: int, packet: bytes, now: float | None = None) -> PacketFate:
         """Account for one accepted packet (its MAVLink ``seq`` and its bytes)."""
+        now = time.monotonic() if now is None else now
         if self.is_duplicate(packet):
             return PacketFate(duplicate=True, late=False)
         self._recent.append(_digest(packet))
         self.received += 1
         if self._newest is None:
-            self._newest = seq
+            self._newest, self._newest_at = seq, now
             self._history.append(True)
             return PacketFate(False, False)
         ahead = (seq - self._newest) % 256
-        if ahead == 0:  # the newest number again with other bytes: not a state update
+        recent = now - self._newest_at <= _LATE_WINDOW_S
+        if ahead == 0 and recent:  # the newest number again with other bytes: not state
             self.late += 1
             return PacketFate(duplicate=False, late=True)
-        if ahead > 256 - _LATE_SPAN:
+        if ahead >= 256 - _LATE_SPAN and recent:
             # behind the newest: a reordered packet, which was counted lost when the gap
             # opened; it arrived after all
             self.late += 1
@@ -82,11 +90,13 @@ class LinkQuality:
                 self.lost -= 1
                 self._mark_arrived(256 - ahead)
             return PacketFate(duplicate=False, late=True)
-        gap = ahead - 1
+        gap = ahead - 1 if ahead > 0 else 0  # (the same number after a pause: unknown)
+        if ahead >= 256 - _LATE_SPAN:
+            gap = 0  # numbers from before a pause (a reboot, a burst): a new run, not loss
         self.lost += gap
         self._history.extend([False] * min(gap, self._history.maxlen or gap))
         self._history.append(True)
-        self._newest = seq
+        self._newest, self._newest_at = seq, now
         return PacketFate(False, False)
 
     def _mark_arrived(self, behind: int) -> None:

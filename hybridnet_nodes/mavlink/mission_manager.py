@@ -90,6 +90,8 @@ TRANSFER_ATTEMPTS = 3
 #: GLOBAL_POSITION_INT period asked of a vehicle that flies (wall clock), seconds: at a
 #: 50x speed-up one sample is 0.5 s of flight, the resolution of take-off and landing.
 POSITION_INTERVAL_S = 0.01
+#: BATTERY_STATUS period asked of a vehicle that flies (wall clock), seconds.
+BATTERY_INTERVAL_S = 0.1
 
 
 class MissionState(str, Enum):
@@ -147,6 +149,12 @@ class MissionStatus:
             restarts=tel.restarts if tel is not None else 0,
             landed=tel is not None and tel.landed_at_s is not None and not tel.armed,
             lost_s=self.lost_s,
+            energy_after_landing=(
+                tel is not None
+                and tel.landed_at_s is not None
+                and tel.energy_time_s is not None
+                and tel.energy_time_s >= tel.landed_at_s
+            ),
         )
 
     @property
@@ -367,7 +375,8 @@ class VehicleMission:
             self._landed_wall = None
             return
         missing = self.status_evidence(tel, len(flight.items)).missing()
-        if not missing:
+        measured = tel.energy_time_s is not None and tel.energy_time_s >= tel.landed_at_s
+        if not missing and measured:
             self._state = MissionState.COMPLETE
             self._message = "landed; every item flown"
             return
@@ -375,8 +384,12 @@ class VehicleMission:
         if self._landed_wall is None:
             self._landed_wall = now
         elif now - self._landed_wall > LANDING_GRACE_S:
-            self._state = MissionState.FAILED
-            self._message = f"landed without evidence that items {missing} were flown"
+            if missing:
+                self._state = MissionState.FAILED
+                self._message = f"landed without evidence that items {missing} were flown"
+            else:  # the verdict says the energy is not the whole flight's
+                self._state = MissionState.COMPLETE
+                self._message = "landed; every item flown; no battery reading after landing"
 
     def status_evidence(self, tel: Any, items: int) -> FlightEvidence:
         return FlightEvidence(
@@ -455,12 +468,15 @@ class VehicleMission:
             return
         # Fast position and landed-state streams time take-off and landing precisely on
         # the vehicle's clock (the flight report's flown flight time).
-        for msg_id in (
-            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
-            mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+        # A fast battery stream makes the energy after touchdown arrive soon (1 Hz at 40 %
+        # loss left the last reading seconds before the landing).
+        for msg_id, interval_s in (
+            (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, POSITION_INTERVAL_S),
+            (mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, POSITION_INTERVAL_S),
+            (mavlink.MAVLINK_MSG_ID_BATTERY_STATUS, BATTERY_INTERVAL_S),
         ):
             try:
-                self._link.set_message_interval(msg_id, POSITION_INTERVAL_S)
+                self._link.set_message_interval(msg_id, interval_s)
             except MavlinkError as exc:
                 self._log(
                     "warn", f"UAV {self.uav}: stream rate of message {msg_id} not set ({exc})"

@@ -193,6 +193,10 @@ class Telemetry:
         item moved back without this ground station setting it.
     landed_state
         EXTENDED_SYS_STATE.landed_state, None until received.
+    energy_time_s
+        The vehicle's clock (its last position stamp) when the BATTERY_STATUS behind
+        ``energy_consumed_j`` arrived: a flight's energy is final once this is at or
+        after ``landed_at_s``.
     """
 
     heartbeat_age_s: float | None = None
@@ -227,6 +231,7 @@ class Telemetry:
     highest_current: int | None = None
     restarts: int = 0
     landed_state: int | None = None
+    energy_time_s: float | None = None
 
 
 class VehicleLink:
@@ -1057,6 +1062,7 @@ class VehicleLink:
                     energy_consumed_j=(
                         None if msg.energy_consumed < 0 else msg.energy_consumed * 100.0
                     ),
+                    energy_time_s=tel.time_boot_s,
                 )
             elif kind == "SYS_STATUS" and not self._have_battery_status:
                 tel = _replace(

@@ -77,6 +77,7 @@ def evidence_of(status: Any) -> FlightEvidence:
         restarts=int(v.get("restarts") or 0),
         landed=v.get("landed") == "true",
         lost_s=float(v.get("lost_s") or 0.0),
+        energy_after_landing=v.get("energy_after_landing", "true") == "true",
     )
 
 

@@ -375,6 +375,7 @@ class MavlinkBridgeNode(StageNode):
                 "highest_current": "" if tel.highest_current is None else str(tel.highest_current),
                 "restarts": str(tel.restarts),
                 "landed": "true" if s.evidence().landed else "false",
+                "energy_after_landing": "true" if s.evidence().energy_after_landing else "false",
                 "lost_s": repr(s.lost_s),
                 "attached": s.attached,
                 "bridge_session": self._session,

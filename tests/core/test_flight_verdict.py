@@ -115,3 +115,9 @@ def test_a_mission_under_way_is_not_judged() -> None:
     v = judge_flight("flying", ev, PLAN, None, E_MAX, bridge_message="")
     assert v.state == "flying"
     assert v.reasons == ("items reached more than once: 1",)  # known so far; none missing
+
+
+def test_energy_read_before_the_landing_is_degraded() -> None:
+    v = judge_flight("complete", evidence(energy_after_landing=False), PLAN, PLAN, E_MAX)
+    assert v.state == DEGRADED
+    assert v.reasons == ("flown energy from a battery reading before the landing",)

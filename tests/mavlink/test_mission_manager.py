@@ -44,6 +44,7 @@ class Tel:
     restarts: int = 0
     link_quality: float | None = 1.0
     time_boot_s: float | None = 20.0
+    energy_time_s: float | None = None
 
     @property
     def reached_log(self) -> tuple[int, ...]:
@@ -138,7 +139,7 @@ def test_fly_uploads_verifies_and_starts(mission) -> None:
     wait(lambda: m.state == MissionState.FLYING)
     (items,) = link.uploads
     assert [i.command for i in items] == [22, 16, 16, 16, 20]
-    assert link.calls == ["interval", "interval", "auto", "arm", "start 0-4"]
+    assert link.calls == ["interval", "interval", "interval", "auto", "arm", "start 0-4"]
     assert m.status().planned is None  # no cost function given
 
 
@@ -209,6 +210,8 @@ def test_landing_after_the_last_item_completes(mission) -> None:
     link.tel = replace(
         link.tel, armed=False, reached=(0, 1, 2, 3), airborne_since_s=10.0, landed_at_s=110.5
     )
+    assert m.poll() == MissionState.FLYING  # no battery reading since the landing yet
+    link.tel = replace(link.tel, energy_time_s=110.5)
     assert m.poll() == MissionState.COMPLETE
     assert m.status().flight_time_s == pytest.approx(100.5)
 
@@ -245,6 +248,7 @@ def test_a_current_item_past_an_item_is_evidence_that_it_was_flown(mission) -> N
         highest_current=4,
         airborne_since_s=1.0,
         landed_at_s=50.0,
+        energy_time_s=50.2,
     )
     assert m.poll() == MissionState.COMPLETE
 
@@ -319,7 +323,7 @@ def test_an_idle_vehicle_with_the_plan_uploaded_is_started_not_re_uploaded() -> 
         m.set_route(ROUTE)
         wait(lambda: m.state == MissionState.FLYING)
         assert link.uploads == []
-        assert link.calls == ["interval", "interval", "auto", "arm", "start 0-4"]
+        assert link.calls == ["interval", "interval", "interval", "auto", "arm", "start 0-4"]
     finally:
         m.close()
 
@@ -392,3 +396,24 @@ def test_an_armed_vehicle_on_the_ground_with_the_plan_is_started_not_monitored()
         assert link.uploads == [] and link.calls[-1] == "start 0-4"
     finally:
         m.close()
+
+
+def test_without_a_battery_reading_after_landing_it_completes_after_the_grace(
+    mission, monkeypatch
+) -> None:
+    import hybridnet_nodes.mavlink.mission_manager as mm
+
+    monkeypatch.setattr(mm, "LANDING_GRACE_S", 0.05)
+    m, link, _ = mission
+    m.set_route(ROUTE)
+    wait(lambda: m.state == MissionState.FLYING)
+    m.poll()
+    link.tel = replace(
+        link.tel, armed=False, reached=(0, 1, 2, 3), airborne_since_s=1.0, landed_at_s=50.0,
+        energy_time_s=48.0,
+    )  # fmt: skip
+    assert m.poll() == MissionState.FLYING
+    time.sleep(0.1)
+    assert m.poll() == MissionState.COMPLETE
+    assert "no battery reading after landing" in m.status().message
+    assert not m.status().evidence().energy_after_landing
