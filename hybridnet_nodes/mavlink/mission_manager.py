@@ -349,7 +349,9 @@ class VehicleMission:
                 )
                 lost = True
             elif self._state == MissionState.FLYING:
-                self._was_armed |= bool(tel.armed)
+                # (a short flight's one or two HEARTBEATs may all be lost: a take-off seen
+                # is as good as an armed HEARTBEAT)
+                self._was_armed |= bool(tel.armed) or tel.airborne_since_s is not None
                 self._check_landed(tel)
         if lost:
             self._log("warn", f"UAV {self.uav}: lost ({self._message})")

@@ -728,6 +728,7 @@ class VehicleLink:
         *params: float,
         retries: int | None = None,
         done: Callable[[Telemetry], bool] | None = None,
+        skip_if_done: bool = False,
     ) -> CommandResult:
         """Send ``COMMAND_LONG`` and wait for its ``COMMAND_ACK``.
 
@@ -747,7 +748,11 @@ class VehicleLink:
             Re-sends after a timeout; ``self.retries`` when None.
         done
             ``done(telemetry)`` is True once the command's effect shows in the vehicle's
-            state (armed, in auto mode, flying the mission).
+            state (armed, in auto mode, flying the mission): checked before every re-send.
+        skip_if_done
+            Also check it before the first send (MISSION_START: never to a vehicle that
+            flies a mission). Not for commands whose repeat is harmless: the state read
+            then may be older than the vehicle's last change.
 
         Returns
         -------
@@ -769,7 +774,7 @@ class VehicleLink:
         with self._op_lock:
             self._require_started()
             self._drain()
-            if done is not None and done(self.telemetry()):
+            if skip_if_done and done is not None and done(self.telemetry()):
                 return CommandResult.ACCEPTED  # already in effect: sending it is a repeat
             confirmation = 0
             self._send(mavlink.MAVLink_command_long_message(ts, tc, command, confirmation, *p))
@@ -810,7 +815,17 @@ class VehicleLink:
 
     def arm(self) -> None:
         """``MAV_CMD_COMPONENT_ARM_DISARM`` param1 = 1, unless HEARTBEAT says armed."""
-        self.command_long(Command.COMPONENT_ARM_DISARM, 1.0, done=lambda t: t.armed)
+        self.command_long(
+            Command.COMPONENT_ARM_DISARM,
+            1.0,
+            done=lambda t: t.armed,
+            retries=self._state_checked_retries(),
+        )
+
+    def _state_checked_retries(self) -> int:
+        """Re-sends of a command whose effect the state shows: twice the usual (a
+        re-send cannot execute it twice), so that 40 % loss each way does not fail it."""
+        return 2 * self.retries
 
     def disarm(self) -> None:
         """``MAV_CMD_COMPONENT_ARM_DISARM`` param1 = 0."""
@@ -823,7 +838,12 @@ class VehicleLink:
         says auto."""
         armed = self.telemetry().armed
         mode = mavlink.MAV_MODE_AUTO_ARMED if armed else mavlink.MAV_MODE_AUTO_DISARMED
-        self.command_long(Command.DO_SET_MODE, float(mode), done=lambda t: t.auto)
+        self.command_long(
+            Command.DO_SET_MODE,
+            float(mode),
+            done=lambda t: t.auto,
+            retries=self._state_checked_retries(),
+        )
 
     def start_mission(self, first: int = 0, last: int = 0) -> None:
         """``MAV_CMD_MISSION_START`` from item ``first`` to ``last`` (0, 0: all).
@@ -832,7 +852,12 @@ class VehicleLink:
         after a lost ACK a second MISSION_START would restart it from ``first``.
         """
         self.command_long(
-            Command.MISSION_START, float(first), float(last), done=mission_in_progress
+            Command.MISSION_START,
+            float(first),
+            float(last),
+            done=mission_in_progress,
+            skip_if_done=True,
+            retries=self._state_checked_retries(),
         )
 
     def set_message_interval(self, message_id: int, interval_s: float) -> None:

@@ -461,13 +461,13 @@ def test_mission_start_is_not_resent_when_the_vehicle_shows_it_flying() -> None:
             vehicle.base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
             vehicle.heartbeat()
             assert vehicle.wait_for(lambda: lk.telemetry().armed)
-            lk.arm()  # armed: not sent again
+            lk.arm()  # sent again (a repeat is harmless; the state read may be stale)
         finally:
             lk.close()
     starts = [c for c in vehicle.commands if c.command == Command.MISSION_START]
     arms = [c for c in vehicle.commands if c.command == Command.COMPONENT_ARM_DISARM]
-    assert [c.confirmation for c in starts] == [0]
-    assert len(arms) == 1
+    assert [c.confirmation for c in starts] == [0]  # never re-sent, never sent twice
+    assert [c.confirmation for c in arms] == [0, 0]
 
 
 def test_signed_link_drops_unsigned_and_wrongly_signed_packets() -> None:
