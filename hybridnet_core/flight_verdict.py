@@ -17,7 +17,8 @@ items. ``docs/mavlink.md`` ("Flight verdicts") lists the rules.
   bridge's state is ``failed`` or ``lost``.
 
 A mission still under way (a partial report: ``waiting``, ``uploading``, ``uploaded``,
-``flying``) is not judged: its state is the bridge's, with the reasons known so far.
+``flying``, or ``unknown`` before the first status) is not judged: its state is the
+bridge's, with the reasons known so far.
 """
 
 from __future__ import annotations
@@ -38,8 +39,9 @@ FLOWN_TOLERANCE = 0.03
 COMPLETE = "complete"
 DEGRADED = "degraded"
 FAILED = "failed"
-#: Bridge states of a mission that has not ended (only in a partial report).
-UNDER_WAY = ("waiting", "uploading", "uploaded", "flying")
+#: Bridge states of a mission that has not ended (only in a partial report; "unknown":
+#: no status heard from the bridge yet).
+UNDER_WAY = ("waiting", "uploading", "uploaded", "flying", "unknown")
 
 
 @dataclass(frozen=True)

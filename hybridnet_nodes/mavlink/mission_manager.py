@@ -430,6 +430,8 @@ class VehicleMission:
             except Exception as exc:  # MavlinkError, MissionBuildError, ...: reported, and
                 # the worker keeps serving (a new route retries)
                 with self._lock:
+                    if self._stop:
+                        return  # the bridge shuts down (its link closed): not a failure
                     if self._state == MissionState.FLYING:
                         # The vehicle still flies its previous mission, which stays valid.
                         self._message = f"in-flight update failed: {exc}"

@@ -121,3 +121,9 @@ def test_energy_read_before_the_landing_is_degraded() -> None:
     v = judge_flight("complete", evidence(energy_after_landing=False), PLAN, PLAN, E_MAX)
     assert v.state == DEGRADED
     assert v.reasons == ("flown energy from a battery reading before the landing",)
+
+
+def test_no_status_heard_yet_is_unknown_not_failed() -> None:
+    ev = FlightEvidence(0, (), None, 0, False)
+    v = judge_flight("unknown", ev, PLAN, None, E_MAX, bridge_message="no mission status")
+    assert (v.state, v.reasons) == ("unknown", ("no mission status",))

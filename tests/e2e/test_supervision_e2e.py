@@ -30,6 +30,7 @@ import pytest
 import yaml
 from e2e_support import BIN, SMALL, Proc, alive, wait_for
 
+from hybridnet_core.flight_verdict import UNDER_WAY
 from hybridnet_core.report.strict_json import loads_strict
 from hybridnet_nodes.mavlink.adapter import free_loopback_port_block
 
@@ -271,7 +272,7 @@ def test_sigint_mid_flight_writes_a_partial_report(tmp_path: Path, launches: lis
     assert report["problem"].startswith("interrupted by SIGINT before every mission ended")
     assert "UAV 0" in report["problem"]
     # Not judged: it had not ended (the report may not have heard "flying" yet).
-    assert report["uavs"][0]["state"] in ("waiting", "uploading", "uploaded", "flying")
+    assert report["uavs"][0]["state"] in UNDER_WAY, report["uavs"][0]
     assert "flight-report: exited(130)" in run.out
 
 

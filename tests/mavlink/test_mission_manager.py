@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, replace
 
@@ -417,3 +418,21 @@ def test_without_a_battery_reading_after_landing_it_completes_after_the_grace(
     assert m.poll() == MissionState.COMPLETE
     assert "no battery reading after landing" in m.status().message
     assert not m.status().evidence().energy_after_landing
+
+
+def test_an_operation_cut_by_the_shutdown_is_not_a_failure() -> None:
+    link = FakeLink()
+    started = threading.Event()
+
+    def slow_upload(items) -> float:
+        started.set()
+        time.sleep(0.3)
+        raise MavlinkError("VehicleLink is closed")
+
+    link.upload_mission = slow_upload  # type: ignore[method-assign]
+    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0)
+    m.start()
+    m.set_route(ROUTE)
+    assert started.wait(5.0)
+    m.close()  # the bridge stops while the upload runs
+    assert m.state == MissionState.UPLOADING
