@@ -65,7 +65,7 @@ from hybridnet_nodes.mavlink.mission_builder import (
     check_route,
     resequence,
 )
-from hybridnet_nodes.mavlink.vehicle_link import AIRBORNE_STATES
+from hybridnet_nodes.mavlink.vehicle_link import AIRBORNE_STATES, mission_mismatch
 
 #: A vehicle that lands without evidence for every item gets this long for the evidence
 #: (MISSION_CURRENT streams at 1 Hz) before it is failed, wall seconds.
@@ -76,11 +76,6 @@ HEARTBEAT_PERIOD_S = 1.0
 _BUSY_MISSION_STATES = frozenset(
     {mavlink.MISSION_STATE_ACTIVE, mavlink.MISSION_STATE_PAUSED, mavlink.MISSION_STATE_COMPLETE}
 )
-#: Keys of :meth:`VehicleMission.snapshot`.
-SNAPSHOT_KEYS = (
-    "state", "message", "reached_log", "highest_current", "restarts", "airborne_since_s",
-    "landed_at_s", "time_boot_s", "updates", "upload_s", "lost_s", "started_at_s",
-)  # fmt: skip
 
 #: Uploads of one in-flight update before giving up on a vehicle that keeps moving on.
 UPDATE_ATTEMPTS = 3
@@ -141,21 +136,7 @@ class MissionStatus:
 
     def evidence(self) -> FlightEvidence:
         """What the telemetry shows of the flight (for the verdict)."""
-        tel = self.telemetry
-        return FlightEvidence(
-            items=self.items,
-            reached=tuple(tel.reached_log) if tel is not None else (),
-            highest_current=tel.highest_current if tel is not None else None,
-            restarts=tel.restarts if tel is not None else 0,
-            landed=tel is not None and tel.landed_at_s is not None and not tel.armed,
-            lost_s=self.lost_s,
-            energy_after_landing=(
-                tel is not None
-                and tel.landed_at_s is not None
-                and tel.energy_time_s is not None
-                and tel.energy_time_s >= tel.landed_at_s
-            ),
-        )
+        return flight_evidence(self.telemetry, self.items, self.lost_s)
 
     @property
     def flight_time_s(self) -> float | None:
@@ -376,9 +357,9 @@ class VehicleMission:
         if flight is None or not self._was_armed or not landed:
             self._landed_wall = None
             return
-        missing = self.status_evidence(tel, len(flight.items)).missing()
-        measured = tel.energy_time_s is not None and tel.energy_time_s >= tel.landed_at_s
-        if not missing and measured:
+        evidence = flight_evidence(tel, len(flight.items), self._lost_s)
+        missing = evidence.missing()
+        if not missing and evidence.energy_after_landing:
             self._state = MissionState.COMPLETE
             self._message = "landed; every item flown"
             return
@@ -392,16 +373,6 @@ class VehicleMission:
             else:  # the verdict says the energy is not the whole flight's
                 self._state = MissionState.COMPLETE
                 self._message = "landed; every item flown; no battery reading after landing"
-
-    def status_evidence(self, tel: Any, items: int) -> FlightEvidence:
-        return FlightEvidence(
-            items=items,
-            reached=tuple(tel.reached_log),
-            highest_current=tel.highest_current,
-            restarts=tel.restarts,
-            landed=tel.landed_at_s is not None and not tel.armed,
-            lost_s=self._lost_s,
-        )
 
     # -- worker -----------------------------------------------------------------------
 
@@ -705,11 +676,29 @@ def _again(operation: Callable[..., Any], items: Any, check: Callable[[], None])
     raise AssertionError("unreachable")  # pragma: no cover
 
 
+def flight_evidence(tel: Any, items: int, lost_s: float) -> FlightEvidence:
+    """The flight verdict's evidence in a link's telemetry (None: nothing heard yet)."""
+    if tel is None:
+        return FlightEvidence(items, (), None, 0, False, lost_s, False)
+    landed = tel.landed_at_s is not None and not tel.armed
+    return FlightEvidence(
+        items=items,
+        reached=tuple(tel.reached_log),
+        highest_current=tel.highest_current,
+        restarts=tel.restarts,
+        landed=landed,
+        lost_s=lost_s,
+        energy_after_landing=(
+            tel.landed_at_s is not None
+            and tel.energy_time_s is not None
+            and tel.energy_time_s >= tel.landed_at_s
+        ),
+    )
+
+
 def _same_items(got: Sequence[MissionItem], want: Sequence[MissionItem]) -> bool:
     """The downloaded mission is ``want`` as it goes over the wire."""
-    return len(got) == len(want) and not any(
-        w.on_wire().differences(g) for w, g in zip(want, got, strict=True)
-    )
+    return mission_mismatch(want, got) is None
 
 
 def _serves(flight: _Flight, route: Route, tol_m: float = 1.0) -> bool:

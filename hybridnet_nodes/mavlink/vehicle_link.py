@@ -653,19 +653,9 @@ class VehicleLink:
         MavlinkError
             Naming the count mismatch, or the first differing seq and its fields.
         """
-        got = self.download_mission()
-        want = [item.on_wire() for item in items]
-        for mine, theirs in zip(want, got, strict=False):  # lengths checked below
-            diffs = mine.differences(theirs)
-            if diffs:
-                raise MavlinkError(
-                    f"mission on system {self.target_system} differs at seq {mine.seq}: "
-                    + "; ".join(diffs)
-                )
-        if len(got) != len(want):
-            raise MavlinkError(
-                f"mission on system {self.target_system} has {len(got)} items, expected {len(want)}"
-            )
+        mismatch = mission_mismatch(items, self.download_mission())
+        if mismatch is not None:
+            raise MavlinkError(f"mission on system {self.target_system} {mismatch}")
 
     def clear_mission(self) -> None:
         """``MISSION_CLEAR_ALL`` (mission_type MISSION), confirmed by an ACCEPTED ACK."""
@@ -1140,6 +1130,19 @@ class VehicleLink:
     def _count_foreign(self) -> None:
         with self._cond:
             self._tel = _replace(self._tel, ignored_foreign=self._tel.ignored_foreign + 1)
+
+
+def mission_mismatch(want: Sequence[MissionItem], got: Sequence[MissionItem]) -> str | None:
+    """How a downloaded mission ``got`` differs from ``want`` as sent over the wire: the
+    first differing seq and its fields, or the counts; None when they are the same."""
+    mine = [item.on_wire() for item in want]
+    for w, g in zip(mine, got, strict=False):  # lengths checked below
+        diffs = w.differences(g)
+        if diffs:
+            return f"differs at seq {w.seq}: " + "; ".join(diffs)
+    if len(got) != len(mine):
+        return f"has {len(got)} items, expected {len(mine)}"
+    return None
 
 
 def mission_in_progress(tel: Telemetry) -> bool:

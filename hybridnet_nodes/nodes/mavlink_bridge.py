@@ -329,6 +329,7 @@ class MavlinkBridgeNode(StageNode):
             mission.poll()
             s = mission.status()
             tel = s.telemetry
+            evidence = s.evidence()
             frame_id = f"uav_{j}"
             if (
                 tel.lat_deg is not None
@@ -374,8 +375,8 @@ class MavlinkBridgeNode(StageNode):
                 "reached_log": " ".join(map(str, tel.reached_log)),
                 "highest_current": "" if tel.highest_current is None else str(tel.highest_current),
                 "restarts": str(tel.restarts),
-                "landed": "true" if s.evidence().landed else "false",
-                "energy_after_landing": "true" if s.evidence().energy_after_landing else "false",
+                "landed": "true" if evidence.landed else "false",
+                "energy_after_landing": "true" if evidence.energy_after_landing else "false",
                 "lost_s": repr(s.lost_s),
                 "attached": s.attached,
                 "bridge_session": self._session,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import ipaddress
 import os
 import signal
 import subprocess
@@ -81,3 +83,66 @@ class Proc:
         if self.popen.poll() is None:
             os.killpg(self.popen.pid, signal.SIGKILL)
         self.popen.wait(timeout=10)
+
+
+#: The /proc/<pid>/net tables of inet sockets.
+PROTOCOLS = ("udp", "udp6", "tcp", "tcp6")
+
+
+@dataclass(frozen=True)
+class Sock:
+    pid: int
+    proto: str
+    address: ipaddress.IPv4Address | ipaddress.IPv6Address
+    port: int
+
+    def on_loopback(self) -> bool:
+        a = self.address
+        if isinstance(a, ipaddress.IPv6Address) and a.ipv4_mapped is not None:
+            a = a.ipv4_mapped
+        return a.is_loopback  # 127.0.0.0/8 and ::1; 0.0.0.0 and :: are not
+
+    def __str__(self) -> str:
+        return f"pid {self.pid} {self.proto} {self.address}:{self.port}"
+
+
+def descendants(pid: int) -> list[int]:
+    """``pid`` and every process below it (threads' children included)."""
+    found = [pid]
+    with contextlib.suppress(OSError):
+        for task in os.listdir(f"/proc/{pid}/task"):
+            with contextlib.suppress(OSError):
+                children = Path(f"/proc/{pid}/task/{task}/children").read_text().split()
+                for child in children:
+                    found += descendants(int(child))
+    return found
+
+
+def decode(hex_address: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address:
+    """An address of /proc/net/*: 32-bit words in host byte order."""
+    raw = bytes.fromhex(hex_address)
+    words = b"".join(
+        int.from_bytes(raw[i : i + 4], sys.byteorder).to_bytes(4, "big")
+        for i in range(0, len(raw), 4)
+    )
+    return ipaddress.ip_address(words)
+
+
+def sockets(pids: list[int]) -> list[Sock]:
+    """Every inet socket the processes hold, with its bound local address."""
+    found = []
+    for pid in pids:
+        table = {}
+        for proto in PROTOCOLS:
+            with contextlib.suppress(OSError):
+                for line in Path(f"/proc/{pid}/net/{proto}").read_text().splitlines()[1:]:
+                    fields = line.split()
+                    address, port = fields[1].split(":")
+                    table[fields[9]] = (proto, decode(address), int(port, 16))
+        with contextlib.suppress(OSError):
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                with contextlib.suppress(OSError):
+                    link = os.readlink(f"/proc/{pid}/fd/{fd}")
+                    if link.startswith("socket:[") and link[8:-1] in table:
+                        found.append(Sock(pid, *table[link[8:-1]]))
+    return found

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from e2e_support import BIN, SMALL, Proc, wait_for
+from e2e_support import BIN, SMALL, Proc, sockets, wait_for
 
 from hybridnet_core.flight_verdict import FLOWN_TOLERANCE
 from hybridnet_core.report.strict_json import loads_strict
@@ -80,23 +80,8 @@ def pid_of(proc: Proc, name: str) -> int:
 
 
 def udp_ports_of(pid: int) -> list[int]:
-    """Loopback UDP ports bound by one process (from /proc: its fds' socket inodes)."""
-    inodes = set()
-    for fd in Path(f"/proc/{pid}/fd").iterdir():
-        try:
-            target = os.readlink(fd)
-        except OSError:
-            continue
-        if target.startswith("socket:["):
-            inodes.add(target[8:-1])
-    ports = []
-    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
-        fields = line.split()
-        local, inode = fields[1], fields[9]
-        host, port = local.split(":")
-        if inode in inodes and host == "0100007F":  # 127.0.0.1, little-endian hex
-            ports.append(int(port, 16))
-    return ports
+    """Loopback UDP ports bound by one process."""
+    return [k.port for k in sockets([pid]) if k.proto == "udp" and k.address.is_loopback]
 
 
 def test_twenty_percent_loss_each_way_flies_every_mission_once(tmp_path: Path) -> None:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -114,6 +116,17 @@ class FakeLink:
 
     def close(self) -> None:
         self.closed = True
+
+
+@contextmanager
+def running(link: FakeLink, **kw: object) -> Iterator[VehicleMission]:
+    """A started VehicleMission (UAV 0) on ``link``, closed at the end."""
+    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0, **kw)  # type: ignore[arg-type]
+    m.start()
+    try:
+        yield m
+    finally:
+        m.close()
 
 
 def wait(predicate, timeout_s: float = 10.0) -> None:
@@ -284,9 +297,7 @@ def test_a_new_bridge_takes_over_a_flight_without_uploading_or_starting() -> Non
         "upload_s": 0.5,
         "lost_s": 0.0,
     }
-    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0, saved=saved)
-    m.start()
-    try:
+    with running(link, saved=saved) as m:
         m.set_route(ROUTE)
         wait(lambda: m.state == MissionState.FLYING)
         assert link.uploads == [] and link.calls == []  # no upload, no ARM, no MISSION_START
@@ -294,8 +305,6 @@ def test_a_new_bridge_takes_over_a_flight_without_uploading_or_starting() -> Non
         assert "re-attached in flight" in m.status().message
         assert m.status().attached.startswith("re-attached in flight: its mission is the plan's")
         assert m.status().upload_s == 0.5
-    finally:
-        m.close()
 
 
 def test_saved_evidence_of_another_boot_is_not_taken_over() -> None:
@@ -303,30 +312,22 @@ def test_saved_evidence_of_another_boot_is_not_taken_over() -> None:
     link.tel = _busy(time_boot_s=3.0)  # the vehicle rebooted since the evidence was saved
     link.vehicle_items = _planned_items()
     saved = {"reached_log": [0, 1, 2, 3], "time_boot_s": 900.0}
-    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0, saved=saved)
-    m.start()
-    try:
+    with running(link, saved=saved) as m:
         m.set_route(ROUTE)
         wait(lambda: m.state == MissionState.FLYING)
         assert link.restored is None and link.uploads == []
         assert "no saved evidence" in m.status().attached
-    finally:
-        m.close()
 
 
 def test_an_idle_vehicle_with_the_plan_uploaded_is_started_not_re_uploaded() -> None:
     link = FakeLink()
     link.tel = Tel(mission_state=mavlink.MISSION_STATE_NOT_STARTED)
     link.vehicle_items = _planned_items()
-    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0)
-    m.start()
-    try:
+    with running(link) as m:
         m.set_route(ROUTE)
         wait(lambda: m.state == MissionState.FLYING)
         assert link.uploads == []
         assert link.calls == ["interval", "interval", "interval", "auto", "arm", "start 0-4"]
-    finally:
-        m.close()
 
 
 def test_a_lost_vehicle_heard_again_is_re_attached(mission) -> None:
@@ -364,24 +365,16 @@ def test_a_timed_out_transfer_is_tried_again_a_rejected_one_is_not(mission) -> N
     assert len(link.uploads) == 1
     m2_link = FakeLink()
     m2_link.reject_upload = True
-    m2 = VehicleMission(0, m2_link, FRAME, TERRAIN, 20.0)
-    m2.start()
-    try:
+    with running(m2_link) as m2:
         m2.set_route(ROUTE)
         wait(lambda: m2.state == MissionState.FAILED)
         assert "NO_SPACE" in m2.status().message
-    finally:
-        m2.close()
     link3 = FakeLink()
     link3.upload_timeouts = 3  # every try times out: failed, naming the timeout
-    m3 = VehicleMission(0, link3, FRAME, TERRAIN, 20.0)
-    m3.start()
-    try:
+    with running(link3) as m3:
         m3.set_route(ROUTE)
         wait(lambda: m3.state == MissionState.FAILED)
         assert "timed out" in m3.status().message and link3.uploads == []
-    finally:
-        m3.close()
 
 
 def test_an_armed_vehicle_on_the_ground_with_the_plan_is_started_not_monitored() -> None:
@@ -389,14 +382,10 @@ def test_an_armed_vehicle_on_the_ground_with_the_plan_is_started_not_monitored()
     link = FakeLink()
     link.tel = Tel(armed=True, mission_state=mavlink.MISSION_STATE_NOT_STARTED)
     link.vehicle_items = _planned_items()
-    m = VehicleMission(0, link, FRAME, TERRAIN, 20.0)
-    m.start()
-    try:
+    with running(link) as m:
         m.set_route(ROUTE)
         wait(lambda: m.state == MissionState.FLYING)
         assert link.uploads == [] and link.calls[-1] == "start 0-4"
-    finally:
-        m.close()
 
 
 def test_without_a_battery_reading_after_landing_it_completes_after_the_grace(

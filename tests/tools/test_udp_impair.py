@@ -12,6 +12,7 @@ from collections.abc import Iterator
 
 import pytest
 
+from hybridnet_nodes.mavlink.adapter import free_loopback_port_block
 from hybridnet_nodes.tools.udp_impair import UdpImpairProxy
 
 CLI = [sys.executable, "-m", "hybridnet_nodes.tools.udp_impair"]
@@ -185,20 +186,13 @@ def test_cli_refuses_non_loopback() -> None:
 
 
 def test_count_runs_one_proxy_per_vehicle_port() -> None:
+    base = free_loopback_port_block(2)  # the proxies need consecutive target ports
     targets = []
-    for _ in range(2):
+    for port in (base, base + 1):
         t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        t.bind(("127.0.0.1", 0))
+        t.bind(("127.0.0.1", port))
         targets.append(t)
-    ports = [t.getsockname()[1] for t in targets]
-    if ports[1] != ports[0] + 1:  # the proxies need consecutive target ports
-        targets[1].close()
-        t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        try:
-            t.bind(("127.0.0.1", ports[0] + 1))
-        except OSError:
-            pytest.skip("no two consecutive free loopback ports")
-        targets[1] = t
+    ports = [base, base + 1]
     proc = subprocess.Popen(
         [sys.executable, "-m", "hybridnet_nodes.tools.udp_impair", "--listen", "0",
          "--target", str(ports[0]), "--count", "2", "--seed", "1"],
